@@ -1,0 +1,46 @@
+# wmr-rig: firmware-in-the-loop emulator of the three-PIC18F452 welding mobile robot.
+PYTHON ?= python3.11
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+ARGS   ?=
+
+.DEFAULT_GOAL := help
+.PHONY: help setup run simulate test lint plots bench compare clean
+
+help:  ## list the targets
+	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-9s %s\n", $$1, $$2}'
+
+$(STAMP): pyproject.toml
+	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "error: $(PYTHON) not found (Python >= 3.11 is required)"; exit 2; }
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -e '.[dev]'
+	@touch $(STAMP)
+
+setup: $(STAMP)  ## create .venv and install the project with the dev extra
+
+run: $(STAMP)  ## run the full rig on the default scenario (ARGS="..." adds options)
+	$(BIN)/wmr-rig run $(ARGS)
+
+simulate: $(STAMP)  ## float closed-loop simulation, no MCUs
+	$(BIN)/wmr-rig simulate $(ARGS)
+
+test: $(STAMP)  ## run the test suite
+	$(BIN)/python -m pytest $(ARGS)
+
+lint: $(STAMP)  ## ruff + mypy
+	$(BIN)/ruff check protocol emulator firmware hostplant tests
+	$(BIN)/mypy
+
+plots: $(STAMP)  ## regenerate the README/doc figures into docs/img
+	$(BIN)/python -m emulator.docplots docs/img
+
+bench: $(STAMP)  ## print speed and memory figures
+	$(BIN)/python -m emulator.bench $(ARGS)
+
+compare: $(STAMP)  ## fixed-point vs float comparison report on the default scenario
+	$(BIN)/wmr-rig compare --fixed-vs-float $(ARGS)
+
+clean:  ## remove runs and caches (keeps .venv)
+	rm -rf runs .pytest_cache .mypy_cache .ruff_cache
