@@ -1,0 +1,63 @@
+"""I2C buses picked by URL, as pyserial's ``serial_for_url`` picks a port.
+
+``open_bus("virtual://", timing=BusTiming(), fosc_hz=40_000_000)`` returns an :class:`I2CBus`.
+The registry maps a URL scheme to a *string* ``"module:Class"`` imported only when that scheme is
+opened, so importing this package pulls in no backend's dependencies (pyserial for a Bus Pirate).
+Each backend documents its URL grammar in its module docstring, parses the rest of the URL in
+``from_url`` and rejects options it does not know with a message that shows the grammar.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Mapping
+from types import MappingProxyType
+from typing import TYPE_CHECKING
+
+from emulator.bus.base import BusTransfer, CycleTiming, I2CBus
+from emulator.errors import ConfigError
+from protocol.timing import BusTiming
+
+if TYPE_CHECKING:
+    from emulator.trace import BusTracer
+
+__all__ = ["BACKENDS", "BusTransfer", "CycleTiming", "I2CBus", "open_bus"]
+
+#: URL scheme -> "module:Class" of the backend; read-only so no test can leak a registration.
+BACKENDS: Mapping[str, str] = MappingProxyType(
+    {
+        "virtual": "emulator.bus.virtual:VirtualBus",
+    }
+)
+
+
+def _split(url: str) -> tuple[str, str]:
+    scheme, sep, rest = url.partition(":")
+    if not sep and scheme in BACKENDS:
+        return scheme, ""
+    if not sep or not scheme:
+        raise ConfigError(f"bus url: {url!r} has no scheme; known: {', '.join(sorted(BACKENDS))}")
+    return scheme.lower(), rest
+
+
+def open_bus(
+    url: str,
+    *,
+    timing: BusTiming,
+    fosc_hz: int,
+    tracer: BusTracer | None = None,
+    **options: object,
+) -> I2CBus:
+    """Open the bus named by ``url``; backend options are checked by the backend itself."""
+    scheme, rest = _split(url)
+    target = BACKENDS.get(scheme)
+    if target is None:
+        raise ConfigError(
+            f"bus url: unknown scheme {scheme!r} in {url!r}; known: {', '.join(sorted(BACKENDS))}"
+        )
+    module_name, _, class_name = target.partition(":")
+    cls = getattr(importlib.import_module(module_name), class_name)
+    bus: I2CBus = cls.from_url(
+        rest, timing=timing, fosc_hz=fosc_hz, tracer=tracer, options=dict(options)
+    )
+    return bus
