@@ -1,0 +1,214 @@
+"""``wmr-rig``: the command line of the rig emulator.
+
+Exit codes: 0 success; 1 a run-time fault (node failure, bus fault, tolerance exceeded);
+2 a user mistake (bad configuration, bad option, missing port); 130/143 interrupted by
+SIGINT/SIGTERM. User mistakes and faults print one line on stderr, never a traceback
+(set WMR_DEBUG=1 to see one).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from emulator.errors import RigError, UserError
+
+EXIT_OK = 0
+EXIT_FAULT = 1
+EXIT_USAGE = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports a usage error as one line and exit code 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        raise UserError(f"{self.prog}: {message}")
+
+
+def _add_run_options(p: argparse.ArgumentParser, *, sensor: str, actuator: str) -> None:
+    p.add_argument("--config", type=Path, help="TOML configuration file (default: built-in)")
+    p.add_argument(
+        "--duration", type=float, help="seconds of virtual time (default: the whole seam)"
+    )
+    p.add_argument("--out", type=Path, help="run directory (default: runs/<timestamp>/)")
+    p.add_argument("--law", choices=("paper", "corrected"), help="control law (default corrected)")
+    p.add_argument("--sensor", choices=("ideal", "touch"), help=f"sensor model (default {sensor})")
+    p.add_argument(
+        "--actuator", choices=("ideal", "dcmotor"), help=f"actuator model (default {actuator})"
+    )
+    p.add_argument("--seed", type=int, help="seed of the sensor noise (default 0)")
+    p.add_argument("--no-plots", action="store_true", help="do not write PNG plots")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="wmr-rig",
+        description="Firmware-in-the-loop emulator of the three-PIC18F452 welding mobile robot.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    sim = sub.add_parser("simulate", help="float64 closed loop, no MCUs (the reference)")
+    _add_run_options(sim, sensor="ideal", actuator="ideal")
+
+    run = sub.add_parser("run", help="the full rig: three emulated PIC18F452 + the plant")
+    _add_run_options(run, sensor="touch", actuator="dcmotor")
+    run.add_argument("--mode", choices=("multiprocess", "inprocess"), help="default multiprocess")
+    run.add_argument("--controller", choices=("fixed", "float"), help="default fixed")
+    run.add_argument("--bus", help="bus URL: virtual:// (default) or buspirate:PORT")
+    run.add_argument("--realtime", action="store_true", help="pace ticks to the wall clock")
+
+    cfg = sub.add_parser("config", help="show the configuration")
+    cfg.add_argument("--print-default", action="store_true", help="print the built-in defaults")
+    cfg.add_argument("--check", type=Path, metavar="FILE", help="validate a configuration file")
+
+    cmp_ = sub.add_parser("compare", help="compare two run directories, or fixed vs float")
+    cmp_.add_argument("runs", nargs="*", type=Path, help="RUN_A RUN_B")
+    cmp_.add_argument("--fixed-vs-float", action="store_true", help="run both rigs and compare")
+    cmp_.add_argument("--report", type=Path, help="report directory")
+    _add_run_options(cmp_, sensor="touch", actuator="dcmotor")
+    cmp_.add_argument("--mode", choices=("multiprocess", "inprocess"), help="default inprocess")
+
+    br = sub.add_parser("bridge-emulator", help="an emulated Bus Pirate on a pseudo-terminal")
+    br.add_argument("--config", type=Path, help="TOML configuration file (default: built-in)")
+    return parser
+
+
+def resolve_config(args: argparse.Namespace, *, sensor: str, actuator: str) -> Any:
+    """Load the configuration and apply the command-line overrides, all validated."""
+    from emulator.config import load_config
+
+    cfg = load_config(args.config)
+    run: dict[str, Any] = {}
+    if getattr(args, "duration", None) is not None:
+        if args.duration <= 0:
+            raise UserError(f"--duration: must be > 0, got {args.duration}")
+        run["duration"] = args.duration
+    if getattr(args, "seed", None) is not None:
+        run["seed"] = args.seed
+    run["sensor"] = getattr(args, "sensor", None) or cfg.run.sensor or sensor
+    run["actuator"] = getattr(args, "actuator", None) or cfg.run.actuator or actuator
+    controller: dict[str, Any] = {}
+    if getattr(args, "law", None):
+        controller["law"] = args.law
+    rig: dict[str, Any] = {}
+    if getattr(args, "mode", None):
+        rig["mode"] = args.mode
+    if getattr(args, "controller", None):
+        rig["controller"] = args.controller
+    bus: dict[str, Any] = {}
+    if getattr(args, "bus", None):
+        bus["url"] = args.bus
+    return cfg.with_overrides(run=run, controller=controller, rig=rig, bus=bus)
+
+
+def default_out_dir(prefix: str = "") -> Path:
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    base = Path("runs") / f"{prefix}{stamp}"
+    out = base
+    n = 1
+    while out.exists():
+        n += 1
+        out = Path(f"{base}-{n}")
+    return out
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from emulator.simulate import run_simulation
+
+    cfg = resolve_config(args, sensor="ideal", actuator="ideal")
+    out = args.out or default_out_dir()
+    summary = run_simulation(cfg, out, plots=not args.no_plots)
+    _print_result(out, summary)
+    return EXIT_OK
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    try:
+        from emulator.rig import run_rig
+    except ImportError:
+        raise RigError("the firmware rig is not available in this build") from None
+
+    cfg = resolve_config(args, sensor="touch", actuator="dcmotor")
+    out = args.out or default_out_dir()
+    summary = run_rig(cfg, out, plots=not args.no_plots, realtime=args.realtime)
+    _print_result(out, summary)
+    return EXIT_OK
+
+
+def _cmd_config(args: argparse.Namespace) -> int:
+    from emulator.config import default_config, load_config
+
+    if args.check:
+        load_config(args.check)
+        print(f"{args.check}: ok")
+        return EXIT_OK
+    # Plain `wmr-rig config` prints the defaults too: it is what a user wants to start from.
+    sys.stdout.write(default_config().to_toml())
+    return EXIT_OK
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    try:
+        from emulator.compare import main_compare
+    except ImportError:
+        raise RigError("wmr-rig compare is not available in this build") from None
+    return int(main_compare(args))
+
+
+def _cmd_bridge(args: argparse.Namespace) -> int:
+    try:
+        from emulator.bridge import main_bridge
+    except ImportError:
+        raise RigError("wmr-rig bridge-emulator is not available in this build") from None
+    return int(main_bridge(args))
+
+
+def _print_result(out: Path, summary: dict[str, Any]) -> None:
+    res = summary.get("results", {})
+    t = res.get("converged_after_s")
+    conv = f"converged after {t:.2f} s" if t is not None else "did not converge"
+    print(f"run written to {out}/ ({conv})")
+
+
+_COMMANDS = {
+    "simulate": _cmd_simulate,
+    "run": _cmd_run,
+    "config": _cmd_config,
+    "compare": _cmd_compare,
+    "bridge-emulator": _cmd_bridge,
+}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    debug = bool(os.environ.get("WMR_DEBUG"))
+    try:
+        args = parser.parse_args(argv)
+        if not args.command:
+            parser.print_help()
+            return EXIT_USAGE
+        return _COMMANDS[args.command](args)
+    except UserError as exc:
+        if debug:
+            raise
+        print(f"wmr-rig: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except RigError as exc:
+        if debug:
+            raise
+        print(f"wmr-rig: fault: {exc}", file=sys.stderr)
+        return EXIT_FAULT
+    except KeyboardInterrupt:
+        print("wmr-rig: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return EXIT_FAULT
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
