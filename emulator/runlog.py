@@ -1,0 +1,249 @@
+"""The run directory: the per-tick log (log.csv) and the summary (summary.json).
+
+Why a module of its own: the float simulation and the firmware rig write the same files, so a
+check or a plot written against one works on the other. The rig adds columns after
+:data:`LOG_COLUMNS`; readers look columns up by name. Floats are written with ``repr`` (shortest
+round-trip form), so a checker recomputing an equation from the log sees the exact float64 values
+the run used. The columns are documented in docs/log-format.md.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+from types import TracebackType
+from typing import Any, TextIO
+
+import numpy as np
+
+#: The columns every run writes, in order (docs/log-format.md documents each one).
+LOG_COLUMNS: tuple[str, ...] = (
+    "k",
+    "t",
+    # plant state at t_k (eq. 5, 7)
+    "x",
+    "y",
+    "phi",
+    "v",
+    "omega",
+    "x_w",
+    "y_w",
+    # the reference point (eq. 9) and the true errors (eq. 10)
+    "x_r",
+    "y_r",
+    "phi_r",
+    "omega_r",
+    "s_r",
+    "e1",
+    "e2",
+    "e3",
+    # what the master read and used
+    "adc_linear",
+    "adc_rotary",
+    "adc_along",
+    "e1_meas",
+    "e2_meas",
+    "e3_meas",
+    "v_meas",
+    "omega_meas",
+    "s_hat",
+    "omega_r_meas",
+    # the control law at t_k (eq. 14, 21, 30)
+    "v_d",
+    "omega_d",
+    "v_d_dot",
+    "omega_d_dot",
+    "v_tilde",
+    "omega_tilde",
+    "alpha1",
+    "alpha2",
+    "beta1_hat",
+    "beta2_hat",
+    "u1",
+    "u2",
+    "T1",
+    "T2",
+    # wheels (eq. 6)
+    "rpm_right",
+    "rpm_left",
+)
+
+#: Convergence thresholds of the summary: |e1|, |e2| below 0.5 mm and |e3| below 0.5 degree.
+CONVERGED_LINEAR_M = 0.5e-3
+CONVERGED_ANGLE_RAD = math.radians(0.5)
+
+Cell = float | int
+
+
+def format_cell(value: Cell) -> str:
+    """repr-exact text of one cell; ints stay ints (counts), floats round-trip bit-exactly."""
+    if isinstance(value, bool):
+        raise TypeError("log cells are numbers, not bool")
+    if isinstance(value, int):
+        return str(value)
+    return repr(float(value))
+
+
+class LogWriter:
+    """Streams rows to a CSV file as the run goes, so a crashed run still leaves its log."""
+
+    def __init__(self, path: Path, columns: Sequence[str] = LOG_COLUMNS) -> None:
+        if len(set(columns)) != len(columns):
+            raise ValueError("columns: duplicate column names")
+        self.path = Path(path)
+        self.columns = tuple(columns)
+        self.rows = 0
+        self._file: TextIO = self.path.open("w", encoding="ascii", newline="")
+        self._file.write(",".join(self.columns) + "\n")
+
+    def write(self, row: Mapping[str, Cell]) -> None:
+        """Append one row; the mapping must hold exactly the writer's columns."""
+        if len(row) != len(self.columns):
+            extra = sorted(set(row) - set(self.columns))
+            missing = sorted(set(self.columns) - set(row))
+            raise KeyError(f"log row: missing columns {missing}, unknown columns {extra}")
+        self._file.write(",".join(format_cell(row[c]) for c in self.columns) + "\n")
+        self.rows += 1
+
+    def close(self) -> None:
+        if not self._file.closed:
+            self._file.close()
+
+    def __enter__(self) -> LogWriter:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+
+def read_log(path: Path) -> dict[str, np.ndarray]:
+    """Column name -> float64 array (ints come back as exact floats)."""
+    with Path(path).open(encoding="ascii", newline="") as f:
+        reader = csv.reader(f)
+        header = next(reader)
+        rows = [[float(cell) for cell in row] for row in reader]
+    data = np.array(rows, dtype=np.float64).reshape(len(rows), len(header))
+    return {name: data[:, i] for i, name in enumerate(header)}
+
+
+def convergence_index(
+    log: Mapping[str, np.ndarray],
+    *,
+    linear_tol: float = CONVERGED_LINEAR_M,
+    angle_tol: float = CONVERGED_ANGLE_RAD,
+) -> int | None:
+    """First row from which all later rows are inside the tolerances ("for good"), else None."""
+    outside = (
+        (np.abs(log["e1"]) >= linear_tol)
+        | (np.abs(log["e2"]) >= linear_tol)
+        | (np.abs(log["e3"]) >= angle_tol)
+    )
+    if outside.size == 0:
+        return None
+    bad = np.flatnonzero(outside)
+    if bad.size == 0:
+        return 0
+    last = int(bad[-1])
+    return None if last == outside.size - 1 else last + 1
+
+
+def _stats(values: np.ndarray, scale: float) -> dict[str, float]:
+    return {
+        "max_abs": float(np.max(np.abs(values)) * scale),
+        "rms": float(np.sqrt(np.mean(values * values)) * scale),
+    }
+
+
+def summarize_log(log: Mapping[str, np.ndarray]) -> dict[str, Any]:
+    """Convergence time, error statistics after it, final estimates (the 'results' section)."""
+    t = log["t"]
+    idx = convergence_index(log)
+    after: dict[str, Any] | None = None
+    if idx is not None:
+        after = {
+            "e1_mm": _stats(log["e1"][idx:], 1e3),
+            "e2_mm": _stats(log["e2"][idx:], 1e3),
+            "e3_deg": _stats(log["e3"][idx:], 180.0 / math.pi),
+        }
+    last = {name: float(col[-1]) for name, col in log.items() if col.size}
+    return {
+        "ticks": int(t.size),
+        "t_end_s": float(t[-1]) if t.size else 0.0,
+        "criterion": {
+            "linear_mm": CONVERGED_LINEAR_M * 1e3,
+            "angle_deg": math.degrees(CONVERGED_ANGLE_RAD),
+        },
+        "converged_after_s": None if idx is None else float(t[idx]),
+        "after_convergence": after,
+        "max_abs_whole_run": {
+            "e1_mm": float(np.max(np.abs(log["e1"])) * 1e3) if t.size else None,
+            "e2_mm": float(np.max(np.abs(log["e2"])) * 1e3) if t.size else None,
+            "e3_deg": float(np.degrees(np.max(np.abs(log["e3"])))) if t.size else None,
+        },
+        "final": {
+            key: last.get(key) for key in ("e1", "e2", "e3", "beta1_hat", "beta2_hat", "v", "omega")
+        },
+    }
+
+
+def config_summary(cfg: Any) -> dict[str, Any]:
+    """The 'plant', 'controller', 'sensor', 'actuator' sections from a RigConfig."""
+    robot, gains = cfg.robot, cfg.controller
+    return {
+        "plant": {
+            "b1": robot.b1,
+            "b2": robot.b2,
+            "l": robot.l,
+            "v_r": cfg.run.v_r,
+        },
+        "controller": {
+            name: getattr(gains, name)
+            for name in (
+                "law",
+                "k1",
+                "k2",
+                "k3",
+                "c1",
+                "c2",
+                "gamma1",
+                "gamma2",
+                "beta1_0",
+                "beta2_0",
+                "beta_min",
+                "beta_max",
+            )
+        },
+        "sensor": cfg.run.sensor,
+        "actuator": cfg.run.actuator,
+    }
+
+
+def _finite(obj: Any) -> Any:
+    """JSON has no NaN/inf: write them as null."""
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if isinstance(obj, Mapping):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_finite(v) for v in obj]
+    return obj
+
+
+def write_summary(path: Path, summary: Mapping[str, Any]) -> None:
+    Path(path).write_text(json.dumps(_finite(summary), indent=2, allow_nan=False) + "\n")
+
+
+def write_rows(path: Path, rows: Iterable[Mapping[str, Cell]], columns: Sequence[str]) -> int:
+    """Write a whole table at once (tests, small tools); returns the row count."""
+    with LogWriter(path, columns) as log:
+        for row in rows:
+            log.write(row)
+        return log.rows
