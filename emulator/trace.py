@@ -1,0 +1,123 @@
+"""Recording I2C transactions with virtual timestamps into protocol/'s pcap and VCD writers.
+
+The bus works in instruction cycles; traces are in integer nanoseconds:
+``ns = cycles * 4e9 / Fosc`` (100 ns per cycle at 40 MHz). Every transaction goes to the pcap
+file; the VCD waveform, which grows per bit, covers only a window of virtual time (default the
+first 100 ms) so files stay small. A transaction that starts inside the window is drawn whole.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import IO, TYPE_CHECKING, Protocol
+
+from protocol.timing import BusTiming, StretchMap
+from protocol.transaction import TransactionResult
+
+if TYPE_CHECKING:
+    from emulator.bus.base import BusTransfer
+
+OSC_NS_PER_CYCLE_NUM = 4_000_000_000  # ns per cycle = 4e9 / Fosc
+DEFAULT_VCD_WINDOW_NS = 100_000_000  # the first 100 ms of virtual time
+
+
+def cycles_to_ns(cycles: int, fosc_hz: int) -> int:
+    """Instruction cycles to integer nanoseconds, rounded half up (exact at 40 MHz)."""
+    return (cycles * OSC_NS_PER_CYCLE_NUM + fosc_hz // 2) // fosc_hz
+
+
+class PcapSink(Protocol):
+    def transaction(self, t_ns: int, result: TransactionResult) -> None: ...
+
+
+class VcdSink(Protocol):
+    def transaction(
+        self, t_start_ns: int, result: TransactionResult, stretch: StretchMap | None = None
+    ) -> None: ...
+
+    def close(self, t_end_ns: int | None = None) -> None: ...
+
+
+class BusTracer:
+    """Hands each finished transaction to a pcap and/or VCD writer, converting cycles to ns."""
+
+    def __init__(
+        self,
+        *,
+        fosc_hz: int,
+        pcap: PcapSink | None = None,
+        vcd: VcdSink | None = None,
+        vcd_window_ns: int = DEFAULT_VCD_WINDOW_NS,
+        owned: tuple[IO[bytes] | IO[str], ...] = (),
+    ) -> None:
+        if vcd_window_ns < 0:
+            raise ValueError(f"vcd_window_ns: {vcd_window_ns} must be >= 0")
+        self.fosc_hz = fosc_hz
+        self.pcap = pcap
+        self.vcd = vcd
+        self.vcd_window_ns = vcd_window_ns
+        self._owned = owned
+        self._closed = False
+        self._last_vcd_end_ns: int | None = None
+        self.recorded = 0
+
+    @classmethod
+    def to_files(
+        cls,
+        *,
+        fosc_hz: int,
+        timing: BusTiming,
+        pcap_path: str | Path | None = None,
+        vcd_path: str | Path | None = None,
+        bus: int = 0,
+        vcd_window_ns: int = DEFAULT_VCD_WINDOW_NS,
+    ) -> BusTracer:
+        """Open the files and the writers; the tracer closes the files on :meth:`close`."""
+        owned: list[IO[bytes] | IO[str]] = []
+        pcap = vcd = None
+        if pcap_path is not None:
+            from protocol.pcap import PcapWriter
+
+            fb = open(pcap_path, "wb")  # owned: closed by close()
+            owned.append(fb)
+            pcap = PcapWriter(fb, bus=bus)
+        if vcd_path is not None:
+            from protocol.vcd import VcdWriter
+
+            ft = open(vcd_path, "w", encoding="ascii")
+            owned.append(ft)
+            vcd = VcdWriter(ft, timing=timing)
+        return cls(
+            fosc_hz=fosc_hz, pcap=pcap, vcd=vcd, vcd_window_ns=vcd_window_ns, owned=tuple(owned)
+        )
+
+    def ns(self, cycles: int) -> int:
+        return cycles_to_ns(cycles, self.fosc_hz)
+
+    def record(self, done: BusTransfer) -> None:
+        """Write one transaction at its start time; stretch goes to the VCD in ns."""
+        if self._closed:
+            return
+        t0 = self.ns(done.start_cycle)
+        if self.pcap is not None:
+            self.pcap.transaction(t0, done.result)
+        if self.vcd is not None and t0 < self.vcd_window_ns:
+            stretch = {k: self.ns(v) for k, v in done.stretch.items()} or None
+            self.vcd.transaction(t0, done.result, stretch=stretch)
+            self._last_vcd_end_ns = self.ns(done.end_cycle)
+        self.recorded += 1
+
+    def close(self, end_cycle: int | None = None) -> None:
+        """Finish the VCD at the end of the window (or of the last drawn transaction)."""
+        if self._closed:
+            return
+        self._closed = True
+        if self.vcd is not None:
+            t_end = None
+            if end_cycle is not None:
+                t_end = min(self.ns(end_cycle), self.vcd_window_ns)
+                if self._last_vcd_end_ns is not None:
+                    t_end = max(t_end, self._last_vcd_end_ns)
+            self.vcd.close(t_end)
+        for f in self._owned:
+            f.close()
