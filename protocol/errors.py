@@ -34,3 +34,11 @@ class UnknownCommandError(ProtocolError):
 
 class FieldRangeError(ProtocolError):
     """A value outside the range its field can carry (raised when building)."""
+
+
+class ReservedBitsError(ProtocolError):
+    """A reserved bit or field that must be zero is not."""
+
+
+class ReplyError(ProtocolError):
+    """A peer (e.g. a Bus Pirate) answered with a byte the protocol does not allow there."""

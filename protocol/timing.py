@@ -53,7 +53,9 @@ class BusTiming:
     def byte_ns(self) -> int:
         return 9 * self.bit_ns
 
-    def transaction_ns(self, bytes_per_message: list[int], stretch: StretchMap | None = None) -> int:
+    def transaction_ns(
+        self, bytes_per_message: list[int], stretch: StretchMap | None = None
+    ) -> int:
         """Duration of a transaction whose messages moved these many bytes (address included)."""
         total = self.start_ns + self.stop_ns + self.restart_ns * (len(bytes_per_message) - 1)
         total += self.byte_ns * sum(bytes_per_message)
