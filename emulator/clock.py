@@ -1,0 +1,148 @@
+"""The virtual clock of one MCU: integer instruction cycles and a queue of timed events.
+
+Why: every peripheral (timers, ADC, MSSP) must act on its exact cycle without the emulator doing
+per-cycle work. Like Renode's clock sources, the scheduler jumps straight to the nearest pending
+event; between events nothing runs. There is no wall clock anywhere.
+
+API (all times are absolute instruction cycles, ``int``)::
+
+    sched = Scheduler()                 # now == 0; fcy_hz only converts cycles <-> ns/s
+    h = sched.schedule(1_000, callback) # callback() runs with sched.now == 1_000
+    sched.cancel(h)                     # idempotent; a fired or cancelled handle is a no-op
+    sched.next_event_cycle()            # cycle of the earliest live event, or None
+    sched.run_until(5_000)              # fire due events in order, then now = 5_000
+    sched.advance(10)                   # run_until(now + 10)
+
+Events due at the same cycle fire in insertion order. A callback may schedule further events,
+including at the current cycle (they fire in the same ``run_until``); scheduling in the past
+raises ``ValueError``.
+
+The device model drives the queue itself through :meth:`Scheduler.fire_next` and the
+:attr:`Scheduler.next_cycle` attribute (``NEVER`` when empty), so it can service interrupts after
+each event. Tests use :class:`ManualClock` (the same scheduler, driven explicitly).
+"""
+
+from __future__ import annotations
+
+import heapq
+from collections.abc import Callable
+
+#: Instruction-cycle rate at the default Fosc = 40 MHz (Fcy = Fosc / 4).
+DEFAULT_FCY_HZ = 10_000_000
+#: Sentinel for "no pending event": later than any reachable cycle.
+NEVER = 1 << 62
+_NS_PER_S = 1_000_000_000
+
+Callback = Callable[[], object]
+
+
+class EventHandle:
+    """A scheduled event; keep it to cancel the event."""
+
+    __slots__ = ("cycle", "callback", "cancelled")
+
+    def __init__(self, cycle: int, callback: Callback) -> None:
+        self.cycle = cycle
+        self.callback = callback
+        self.cancelled = False
+
+    @property
+    def pending(self) -> bool:
+        """True until the event fires or is cancelled."""
+        return not self.cancelled
+
+
+class Scheduler:
+    """Event queue plus the current cycle of one MCU."""
+
+    __slots__ = ("now", "next_cycle", "fcy_hz", "_heap", "_seq")
+
+    def __init__(self, *, fcy_hz: int = DEFAULT_FCY_HZ, start: int = 0) -> None:
+        if fcy_hz <= 0:
+            raise ValueError(f"fcy_hz: {fcy_hz} must be positive")
+        self.now: int = start
+        #: Cycle of the earliest live event (``NEVER`` when none); kept exact by cancel().
+        self.next_cycle: int = NEVER
+        self.fcy_hz = fcy_hz
+        self._heap: list[tuple[int, int, EventHandle]] = []
+        self._seq = 0
+
+    # -- queue ---------------------------------------------------------------------------------
+    def schedule(self, cycle: int, callback: Callback) -> EventHandle:
+        """Run ``callback()`` when the clock reaches ``cycle`` (absolute)."""
+        if cycle < self.now:
+            raise ValueError(f"cycle: {cycle} is in the past (now = {self.now})")
+        handle = EventHandle(cycle, callback)
+        self._seq += 1
+        heapq.heappush(self._heap, (cycle, self._seq, handle))
+        if cycle < self.next_cycle:
+            self.next_cycle = cycle
+        return handle
+
+    def schedule_in(self, delay: int, callback: Callback) -> EventHandle:
+        """Run ``callback()`` ``delay`` cycles from now."""
+        return self.schedule(self.now + delay, callback)
+
+    def cancel(self, handle: EventHandle | None) -> None:
+        """Forget an event; ``None`` and already fired/cancelled handles are accepted."""
+        if handle is None or handle.cancelled:
+            return
+        handle.cancelled = True
+        self._drop_cancelled_top()
+
+    def _drop_cancelled_top(self) -> None:
+        heap = self._heap
+        while heap and heap[0][2].cancelled:
+            heapq.heappop(heap)
+        self.next_cycle = heap[0][0] if heap else NEVER
+
+    def next_event_cycle(self) -> int | None:
+        """Cycle of the earliest pending event, or ``None``."""
+        return None if self.next_cycle == NEVER else self.next_cycle
+
+    def pending_count(self) -> int:
+        """Number of live events (for tests and statistics)."""
+        return sum(1 for _, _, h in self._heap if not h.cancelled)
+
+    # -- advancing -----------------------------------------------------------------------------
+    def fire_next(self) -> None:
+        """Jump to the earliest event and run it (exactly one). The queue must not be empty."""
+        heap = self._heap
+        cycle, _, handle = heapq.heappop(heap)
+        self.now = cycle
+        handle.cancelled = True  # fired: a later cancel() is a no-op
+        self._drop_cancelled_top()
+        handle.callback()
+
+    def run_until(self, cycle: int) -> None:
+        """Fire every event due at or before ``cycle`` in order, then set ``now = cycle``."""
+        if cycle < self.now:
+            raise ValueError(f"cycle: {cycle} is in the past (now = {self.now})")
+        while self.next_cycle <= cycle:
+            self.fire_next()
+        self.now = cycle
+
+    def advance(self, cycles: int) -> None:
+        """Advance by ``cycles`` (>= 0), firing due events."""
+        if cycles < 0:
+            raise ValueError(f"cycles: {cycles} must be >= 0")
+        self.run_until(self.now + cycles)
+
+    # -- unit conversion -----------------------------------------------------------------------
+    def cycles_to_ns(self, cycles: int) -> int:
+        """Integer nanoseconds of a cycle count (exact at Fcy = 10 MHz: 100 ns per cycle)."""
+        return cycles * _NS_PER_S // self.fcy_hz
+
+    def cycles_to_s(self, cycles: int) -> float:
+        return cycles / self.fcy_hz
+
+    def s_to_cycles(self, seconds: float) -> int:
+        """Nearest whole cycle of a duration in seconds (the plant boundary)."""
+        return round(seconds * self.fcy_hz)
+
+
+class ManualClock(Scheduler):
+    """A scheduler that a test advances explicitly (``advance``/``run_until``); nothing else
+    moves it. Same behaviour as :class:`Scheduler`, named for intent in tests."""
+
+    __slots__ = ()
