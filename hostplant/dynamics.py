@@ -1,0 +1,133 @@
+"""Integration of the robot: exact zero-order-hold drive solution plus RK4 on the pose.
+
+The reduced dynamics (paper-notes item 2) ``v' = b1·u1``, ``ω' = b2·u2`` together with the wheel and
+motor equations form a *linear time-invariant* "drive" subsystem in the states
+``z = (v, ω, i1, i2, φ, θ1, θ2)`` whose inputs (torques or duties) are held between control updates.
+Its solution over a step of length h is therefore exact: ``z(t+h) = Φ(h)·z(t) + Γ(h)·u`` with
+``[Φ Γ; 0 I] = expm([A B; 0 0]·h)``. This keeps the 1 ms step stable and accurate for any armature
+time constant L/R (even far below 1 ms), where an explicit RK4 on the current would blow up.
+
+Only the position (x, y) is nonlinear: ``x' = v·cos φ``, ``y' = v·sin φ`` (kinematics (5), which
+satisfy the nonholonomic constraint (3) identically). It is integrated with classical RK4 whose
+stage values of v and φ come from the exact drive solution at t, t+h/2 and t+h. Because (x, y) do
+not feed back, RK4's stages 2 and 3 coincide and the step is Simpson's rule: fourth order in h.
+
+Everything in the stepping loop is plain Python floats; numpy is used only to build Φ and Γ once
+per distinct step length.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+
+import numpy as np
+from numpy.typing import NDArray
+
+# Indices of the drive state vector z. The first N_DYNAMIC states feed back; the rest are pure
+# integrators (their columns of A are zero), which the stepping code relies on.
+IV, IW, II1, II2, IPHI, ITH1, ITH2 = range(7)
+N_STATES = 7
+N_DYNAMIC = 4
+N_INPUTS = 2
+
+TAU = 2.0 * math.pi
+_CACHE_SIZE = 64  #: distinct step lengths whose Φ/Γ are kept (partial steps add entries)
+
+FloatMatrix = NDArray[np.float64]
+#: One row of the half-step map: (Φ[k][0..3], Γ[k][0..1]).
+Row = tuple[float, float, float, float, float, float]
+
+
+def wrap_angle(a: float) -> float:
+    """Wrap an angle to (−π, π]."""
+    w = math.remainder(a, TAU)
+    return w + TAU if w <= -math.pi else w
+
+
+def expm(m: FloatMatrix) -> FloatMatrix:
+    """Matrix exponential by scaling and squaring of a Taylor series (numpy has none; no scipy)."""
+    norm = float(np.max(np.sum(np.abs(m), axis=1))) if m.size else 0.0
+    squarings = max(0, math.ceil(math.log2(norm / 0.25))) if norm > 0.25 else 0
+    a = m / (2.0**squarings)
+    result = np.eye(m.shape[0])
+    term = np.eye(m.shape[0])
+    for k in range(1, 20):  # ‖a‖ ≤ 0.25: the remainder is below 1e-30
+        term = term @ a / k
+        result = result + term
+    for _ in range(squarings):
+        result = result @ result
+    return result
+
+
+def zoh_rows(a: FloatMatrix, b: FloatMatrix, h: float) -> tuple[Row, ...]:
+    """Rows of the exact map over h for ``z' = A z + B u`` with u held, as Python floats."""
+    n, m = b.shape
+    aug = np.zeros((n + m, n + m))
+    aug[:n, :n] = a
+    aug[:n, n:] = b
+    e = expm(aug * h)
+    phi, gamma = e[:n, :n], e[:n, n:]
+    if not np.array_equal(phi[:, N_DYNAMIC:], np.eye(n)[:, N_DYNAMIC:]):
+        raise ValueError("A: integrator states must not feed back (columns 4..6 must be zero)")
+    return tuple(
+        (
+            float(phi[k, 0]),
+            float(phi[k, 1]),
+            float(phi[k, 2]),
+            float(phi[k, 3]),
+            float(gamma[k, 0]),
+            float(gamma[k, 1]),
+        )
+        for k in range(n)
+    )
+
+
+def apply_rows(rows: tuple[Row, ...], z: list[float], u1: float, u2: float) -> list[float]:
+    """One exact sub-step: Φ·z + Γ·u, with the integrator states' identity columns added."""
+    v, w, i1, i2 = z[0], z[1], z[2], z[3]
+    out = [
+        r0 * v + r1 * w + r2 * i1 + r3 * i2 + g0 * u1 + g1 * u2 for r0, r1, r2, r3, g0, g1 in rows
+    ]
+    out[IPHI] += z[IPHI]
+    out[ITH1] += z[ITH1]
+    out[ITH2] += z[ITH2]
+    return out
+
+
+class Stepper:
+    """Advances (z, x, y) by one step of length h with inputs (u1, u2) held."""
+
+    __slots__ = ("_a", "_b", "_cache")
+
+    def __init__(self, a: FloatMatrix, b: FloatMatrix) -> None:
+        if a.shape != (N_STATES, N_STATES) or b.shape != (N_STATES, N_INPUTS):
+            raise ValueError(f"A/B: expected shapes (7, 7)/(7, 2), got {a.shape}/{b.shape}")
+        self._a = a
+        self._b = b
+        self._cache: OrderedDict[float, tuple[Row, ...]] = OrderedDict()
+
+    def half_rows(self, h: float) -> tuple[Row, ...]:
+        """The exact map over h/2 (cached by h)."""
+        rows = self._cache.get(h)
+        if rows is None:
+            rows = zoh_rows(self._a, self._b, 0.5 * h)
+            self._cache[h] = rows
+            if len(self._cache) > _CACHE_SIZE:
+                self._cache.popitem(last=False)
+        return rows
+
+    def step(
+        self, z: list[float], x: float, y: float, u1: float, u2: float, h: float
+    ) -> tuple[list[float], float, float]:
+        """Return (z, x, y) at t + h: exact drive, RK4 (here Simpson) on the position."""
+        rows = self.half_rows(h)
+        zm = apply_rows(rows, z, u1, u2)
+        z1 = apply_rows(rows, zm, u1, u2)
+        v0, p0 = z[IV], z[IPHI]
+        vm, pm = zm[IV], zm[IPHI]
+        v1, p1 = z1[IV], z1[IPHI]
+        c = h / 6.0
+        x += c * (v0 * math.cos(p0) + 4.0 * vm * math.cos(pm) + v1 * math.cos(p1))
+        y += c * (v0 * math.sin(p0) + 4.0 * vm * math.sin(pm) + v1 * math.sin(p1))
+        return z1, x, y
