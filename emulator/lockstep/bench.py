@@ -1,0 +1,71 @@
+"""Round-trip cost of the lockstep transport (``python -m emulator.lockstep.bench``).
+
+Measures, in wall time, what one request/reply costs: conductor -> node, conductor -> node ->
+peer (the master forwarding a transaction to a slave), and a 3-node broadcast. The rig's speed
+budget (>= 20x real time) allows about 0.5 ms of messaging per 10 ms tick.
+"""
+
+from __future__ import annotations
+
+import os
+import statistics
+import time
+
+from emulator.lockstep.conductor import Conductor, Mode
+from emulator.lockstep.node import NodeSpec
+from emulator.lockstep.testnodes import Op, forward, op
+
+NS_PER_US = 1000
+
+
+def _median_us(fn, n: int) -> float:  # type: ignore[no-untyped-def]
+    for _ in range(min(200, n)):  # warm up caches, branch predictors, scheduler placement
+        fn()
+    samples = []
+    for _ in range(n):
+        t0 = time.perf_counter_ns()
+        fn()
+        samples.append(time.perf_counter_ns() - t0)
+    return statistics.median(samples) / NS_PER_US
+
+
+def measure(mode: Mode = "multiprocess", n: int = 2000, payload: int = 64) -> dict[str, float]:
+    """Median microseconds per operation for one mode."""
+    specs = [NodeSpec(n, "lockstep.probe", f'tag = "{n}"'.encode()) for n in ("m", "r", "l", "p")]
+    echo = op(Op.ECHO, bytes(payload))
+    via_peer = forward("r", echo)
+    with Conductor(specs, [("m", "r")], mode=mode) as c:
+        return {
+            "call": _median_us(lambda: c.call("l", echo), n),
+            "peer_call": _median_us(lambda: c.call("m", via_peer), n),
+            "broadcast3": _median_us(lambda: c.broadcast({"r": echo, "l": echo, "p": echo}), n),
+        }
+
+
+def _pinned(n: int, payload: int) -> dict[str, float]:
+    """Multiprocess with this process and its children on one CPU (restored afterwards)."""
+    before = os.sched_getaffinity(0)
+    os.sched_setaffinity(0, {min(before)})
+    try:
+        return measure("multiprocess", n, payload)
+    finally:
+        os.sched_setaffinity(0, before)
+
+
+def bench_roundtrip(n: int = 2000, payload: int = 64) -> dict[str, dict[str, float]]:
+    """Print and return the median round trip (us): multiprocess, multiprocess on one CPU
+    (Linux only), in-process."""
+    runs = {"multiprocess": lambda: measure("multiprocess", n, payload)}
+    if hasattr(os, "sched_setaffinity"):
+        runs["one-cpu"] = lambda: _pinned(n, payload)
+    runs["inprocess"] = lambda: measure("inprocess", n, payload)
+    out = {}
+    for label, run in runs.items():
+        out[label] = figures = run()
+        cells = ", ".join(f"{k} {v:.1f} us" for k, v in figures.items())
+        print(f"lockstep {label:12s} median of {n} ({payload} B payload): {cells}")
+    return out
+
+
+if __name__ == "__main__":
+    bench_roundtrip()

@@ -1,0 +1,121 @@
+"""Small deterministic nodes for the lockstep tests, the benchmark and fault drills.
+
+``lockstep.counter`` accumulates signed 64-bit deltas. ``lockstep.probe`` echoes, forwards to a
+peer, keeps a digest of everything it handled (to prove the order of calls is the same in both
+modes) and, on request, misbehaves: raises, exits, blocks or computes for a long time.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import struct
+import time
+import tomllib
+from collections.abc import Mapping
+from enum import IntEnum
+
+from emulator.lockstep.node import Node, Peer
+
+_DELTA = struct.Struct("<q")
+_TOTAL = struct.Struct("<qI")  # total, number of calls
+_U32 = struct.Struct("<I")
+_U8 = struct.Struct("<B")
+INT64_MASK = (1 << 64) - 1
+INT64_SIGN = 1 << 63
+
+
+def _wrap64(x: int) -> int:
+    x &= INT64_MASK
+    return x - (1 << 64) if x & INT64_SIGN else x
+
+
+class CounterNode:
+    """Request: ``i64 delta``; reply: ``i64 total, u32 calls``. Config: ``start = N``."""
+
+    def __init__(self, start: int) -> None:
+        self.total = start
+        self.calls = 0
+
+    def handle(self, request: bytes) -> bytes:
+        (delta,) = _DELTA.unpack(request)
+        self.total = _wrap64(self.total + delta)
+        self.calls += 1
+        return _TOTAL.pack(self.total, self.calls)
+
+
+def make_counter(config: bytes, peers: Mapping[str, Peer]) -> Node:
+    cfg = tomllib.loads(config.decode()) if config else {}
+    start = cfg.get("start", 0)
+    if not isinstance(start, int):
+        raise ValueError(f"start: must be an integer, got {start!r}")
+    return CounterNode(start)
+
+
+class Op(IntEnum):
+    """First byte of a probe request."""
+
+    ECHO = 0  # reply = payload
+    FORWARD = 1  # payload = u8 n, peer name[n], inner request; reply = tag(peer reply)
+    RAISE = 2  # raise ValueError(payload)
+    EXIT = 3  # os._exit(payload[0]) -- multiprocess drills only
+    SLEEP = 4  # payload = u32 ms blocked in the kernel (a hung node: no CPU progress)
+    SPIN = 5  # payload = u32 iterations of busy work (a long but healthy computation)
+    DIGEST = 6  # reply = u32 requests handled + sha256 of all of them in order
+
+
+class ProbeNode:
+    """See :class:`Op`. Config: ``tag = "name"`` (used in FORWARD replies)."""
+
+    def __init__(self, tag: bytes, peers: Mapping[str, Peer]) -> None:
+        self.tag = tag
+        self.peers = peers
+        self.count = 0
+        self.digest = hashlib.sha256()
+
+    def handle(self, request: bytes) -> bytes:
+        self.count += 1
+        self.digest.update(_U32.pack(len(request)) + request)
+        op, payload = Op(request[0]), request[1:]
+        if op is Op.ECHO:
+            return payload
+        if op is Op.FORWARD:
+            n = payload[0]
+            peer = payload[1 : 1 + n].decode()
+            return self.tag + b"(" + self.peers[peer].call(payload[1 + n :]) + b")"
+        if op is Op.RAISE:
+            raise ValueError(payload.decode())
+        if op is Op.EXIT:
+            os._exit(payload[0])
+        if op is Op.SLEEP:
+            time.sleep(_U32.unpack(payload)[0] / 1000)
+            return b""
+        if op is Op.SPIN:
+            acc = 0
+            for i in range(_U32.unpack(payload)[0]):
+                acc = (acc * 31 + i) & INT64_MASK
+            return _DELTA.pack(_wrap64(acc))
+        return _U32.pack(self.count) + self.digest.copy().digest()
+
+
+def make_probe(config: bytes, peers: Mapping[str, Peer]) -> Node:
+    cfg = tomllib.loads(config.decode()) if config else {}
+    return ProbeNode(str(cfg.get("tag", "probe")).encode(), peers)
+
+
+def forward(peer: str, inner: bytes) -> bytes:
+    """A FORWARD request to ``peer`` carrying ``inner``."""
+    name = peer.encode()
+    return _U8.pack(Op.FORWARD) + _U8.pack(len(name)) + name + inner
+
+
+def op(code: Op, payload: bytes = b"") -> bytes:
+    return _U8.pack(code) + payload
+
+
+def u32(value: int) -> bytes:
+    return _U32.pack(value)
+
+
+def delta(value: int) -> bytes:
+    return _DELTA.pack(value)
