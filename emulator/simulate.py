@@ -1,0 +1,233 @@
+"""`wmr-rig simulate`: the float64 closed loop, no MCUs — the reference every rig run is held to.
+
+Every 10 ms tick the controller reads the sensor the way the master firmware would (ADC counts
+decoded with the documented scales), computes the law of firmware/reference.py and holds its
+torques (zero-order hold) while the plant integrates RK4 at 1 ms. The master's reference rate:
+it knows the seam's curvature table and v_r, so it dead-reckons s_hat += v_r*tick and uses
+omega_r = v_r*kappa(s_hat) (omega_r_dot = 0: the curvature is piecewise constant).
+
+Row k of log.csv holds the plant at t_k and the command computed from it, applied over
+[t_k, t_k + tick). Files written: log.csv, config.toml, summary.json and the figures.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from emulator.errors import UserError
+from emulator.progress import ProgressBar
+from emulator.runlog import (
+    LOG_COLUMNS,
+    LogWriter,
+    config_summary,
+    read_log,
+    summarize_log,
+    write_summary,
+)
+from firmware.reference import (
+    SAMPLED_GAIN_LIMIT,
+    ControlInput,
+    ReferenceController,
+    sampled_loop_gains,
+)
+from hostplant.params import SensorParams
+from hostplant.plant import Plant
+from hostplant.seam import Seam
+from hostplant.sensors import code_to_value
+
+RAD_S_TO_RPM = 60.0 / (2.0 * math.pi)
+DEFAULT_SENSOR = "ideal"
+DEFAULT_ACTUATOR = "ideal"
+
+
+class AdcDecoder:
+    """Counts -> SI with the documented scales (hostplant.sensors.code_to_value, 0 at mid-scale)."""
+
+    def __init__(self, sensor: SensorParams) -> None:
+        self._sensor = sensor
+
+    def lateral(self, counts: int) -> float:
+        return code_to_value(counts, self._sensor.lateral_full_scale, self._sensor)
+
+    def angle(self, counts: int) -> float:
+        return code_to_value(counts, self._sensor.angle_full_scale, self._sensor)
+
+
+def measured_errors(
+    mode: str, counts: tuple[int, int, int], decoder: AdcDecoder, r_s: float
+) -> tuple[float, float, float]:
+    """(e1, e2, e3) as the master computes them from AN0, AN1, AN2.
+
+    ideal: AN2 = e1, AN0 = e2, AN1 = e3. touch: eq. (33) inverted, AN0 = l_s - l and
+    AN1 = e3 (rotary pot); e1 = -r_s sin e3 and e2 = (l_s - l) - r_s (1 - cos e3).
+    """
+    an0, an1, an2 = counts
+    e3 = decoder.angle(an1)
+    if mode == "ideal":
+        return decoder.lateral(an2), decoder.lateral(an0), e3
+    return -r_s * math.sin(e3), decoder.lateral(an0) - r_s * (1.0 - math.cos(e3)), e3
+
+
+def tick_count(duration: float, tick: float) -> int:
+    """Whole ticks in the run (a float duration such as 82.8 s must not lose its last tick)."""
+    return int(math.floor(duration / tick + 1e-9))
+
+
+def _modes(cfg: Any) -> tuple[str, str]:
+    sensor = cfg.run.sensor or DEFAULT_SENSOR
+    actuator = cfg.run.actuator or DEFAULT_ACTUATOR
+    if actuator != "ideal":
+        raise UserError(
+            f"run.actuator: simulate drives the wheels with ideal torques; {actuator!r} needs the "
+            "servo slaves' torque-to-duty loop (use `wmr-rig run`)"
+        )
+    return sensor, actuator
+
+
+def _build_plant(cfg: Any, seam: Seam, sensor: str, actuator: str) -> Plant:
+    # A `run.noise = false` switch (when the configuration has one) silences the ADC noise.
+    noisy = getattr(cfg.run, "noise", True)
+    sensor_params = cfg.sensor if noisy else replace(cfg.sensor, noise_lsb=0.0)
+    return Plant(
+        robot=cfg.robot,
+        seam=seam,
+        actuator=actuator,
+        motor=cfg.motor,
+        sensor=sensor,
+        sensor_params=sensor_params,
+        encoder=cfg.encoder,
+        v_r=cfg.run.v_r,
+        x_w0=cfg.initial.x_w,
+        y_w0=cfg.initial.y_w,
+        phi0=cfg.initial.phi_w,
+        v0=cfg.initial.v,
+        omega0=cfg.initial.omega,
+        dt=cfg.run.plant_dt,
+        seed=cfg.run.seed,
+    )
+
+
+def run_simulation(
+    cfg: Any, out_dir: Path, *, plots: bool = True, progress: bool | None = None
+) -> dict[str, Any]:
+    """Run the float closed loop of cfg, write the run directory, return the summary."""
+    sensor, actuator = _modes(cfg)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "config.toml").write_text(cfg.to_toml())
+
+    seam = Seam(cfg.seam)
+    plant = _build_plant(cfg, seam, sensor, actuator)
+    tick, v_r, r_s = cfg.run.tick, cfg.run.v_r, cfg.sensor.r_s
+    robot = cfg.robot
+    ctl = ReferenceController(cfg.controller, l=robot.l, dt=tick)
+    decoder = AdcDecoder(cfg.sensor)
+    n_ticks = tick_count(cfg.duration, tick)
+    half_r, half_r_over_b = 0.5 * robot.r, 0.5 * robot.r / robot.b
+
+    s_hat = 0.0
+    with (
+        LogWriter(out_dir / "log.csv", LOG_COLUMNS) as log,
+        ProgressBar(n_ticks, label="simulate", enabled=progress) as bar,
+    ):
+        for k in range(n_ticks):
+            st = plant.state
+            ref = plant.reference()
+            e1, e2, e3 = plant.errors()
+            x_w, y_w = plant.welding_point()
+            w_right, w_left = plant.wheel_speeds()
+            counts = plant.adc_counts()
+
+            e1_m, e2_m, e3_m = measured_errors(sensor, counts, decoder, r_s)
+            v_m = half_r * (w_right + w_left)
+            w_m = half_r_over_b * (w_right - w_left)
+            omega_r_m = v_r * seam.curvature(s_hat)
+            out = ctl.step(ControlInput(e1_m, e2_m, e3_m, v_m, w_m, v_r, omega_r_m))
+
+            log.write(
+                {
+                    "k": k,
+                    "t": st.t,
+                    "x": st.x,
+                    "y": st.y,
+                    "phi": st.phi,
+                    "v": st.v,
+                    "omega": st.omega,
+                    "x_w": x_w,
+                    "y_w": y_w,
+                    "x_r": ref.x_r,
+                    "y_r": ref.y_r,
+                    "phi_r": ref.phi_r,
+                    "omega_r": ref.omega_r,
+                    "s_r": ref.s_r,
+                    "e1": e1,
+                    "e2": e2,
+                    "e3": e3,
+                    "adc_linear": counts[0],
+                    "adc_rotary": counts[1],
+                    "adc_along": counts[2],
+                    "e1_meas": e1_m,
+                    "e2_meas": e2_m,
+                    "e3_meas": e3_m,
+                    "v_meas": v_m,
+                    "omega_meas": w_m,
+                    "s_hat": s_hat,
+                    "omega_r_meas": omega_r_m,
+                    "v_d": out.v_d,
+                    "omega_d": out.omega_d,
+                    "v_d_dot": out.v_d_dot,
+                    "omega_d_dot": out.omega_d_dot,
+                    "v_tilde": out.v_tilde,
+                    "omega_tilde": out.omega_tilde,
+                    "alpha1": out.alpha1,
+                    "alpha2": out.alpha2,
+                    "beta1_hat": out.beta1_hat,
+                    "beta2_hat": out.beta2_hat,
+                    "u1": out.u1,
+                    "u2": out.u2,
+                    "T1": out.T1,
+                    "T2": out.T2,
+                    "rpm_right": w_right * RAD_S_TO_RPM,
+                    "rpm_left": w_left * RAD_S_TO_RPM,
+                }
+            )
+            plant.set_torques(out.T1, out.T2)
+            plant.advance(tick)
+            s_hat += v_r * tick
+            bar.update(k + 1)
+
+    summary = build_summary(cfg, read_log(out_dir / "log.csv"), sensor=sensor, actuator=actuator)
+    summary["final_estimates_next_tick"] = {"beta1_hat": ctl.beta1_hat, "beta2_hat": ctl.beta2_hat}
+    write_summary(out_dir / "summary.json", summary)
+    if plots:
+        from emulator.plots import make_plots  # matplotlib only when figures are wanted
+
+        summary["plots"] = [p.name for p in make_plots(out_dir / "log.csv", out_dir)]
+        write_summary(out_dir / "summary.json", summary)
+    return summary
+
+
+def build_summary(cfg: Any, log: dict[str, Any], *, sensor: str, actuator: str) -> dict[str, Any]:
+    """summary.json content: configuration digest, sampled-loop margin and the results."""
+    summary = config_summary(cfg)
+    summary["sensor"], summary["actuator"] = sensor, actuator
+    summary["kind"] = "simulate"
+    summary["scenario"] = {
+        "duration_s": cfg.duration,
+        "tick_s": cfg.run.tick,
+        "plant_dt_s": cfg.run.plant_dt,
+        "seed": cfg.run.seed,
+        "noise_lsb": cfg.sensor.noise_lsb if getattr(cfg.run, "noise", True) else 0.0,
+    }
+    g1, g2 = sampled_loop_gains(cfg.controller, cfg.robot.b1, cfg.robot.b2, cfg.run.tick)
+    summary["stability"] = {
+        "b1_beta_max_c1_T": g1,
+        "b2_beta_max_c2_T": g2,
+        "limit": SAMPLED_GAIN_LIMIT,
+        "ok": max(g1, g2) < SAMPLED_GAIN_LIMIT,
+    }
+    summary["results"] = summarize_log(log)
+    return summary
