@@ -89,8 +89,13 @@ class Plant:
             raise ValueError(f"dt: must be a finite number > 0, got {dt!r}")
         if not (math.isfinite(v_r) and v_r >= 0.0):
             raise ValueError(f"v_r: must be a finite number >= 0, got {v_r!r}")
-        for name, value in (("x_w0", x_w0), ("y_w0", y_w0), ("phi0", phi0), ("v0", v0),
-                            ("omega0", omega0)):
+        for name, value in (
+            ("x_w0", x_w0),
+            ("y_w0", y_w0),
+            ("phi0", phi0),
+            ("v0", v0),
+            ("omega0", omega0),
+        ):
             if not math.isfinite(value):
                 raise ValueError(f"{name}: must be finite, got {value!r}")
         if not isinstance(seed, int):
@@ -267,16 +272,34 @@ class Plant:
         adc = self.adc_counts()
         st = self.state
         return {
-            "x": st.x, "y": st.y, "phi": st.phi, "v": st.v, "omega": st.omega,
-            "x_w": x_w, "y_w": y_w,
-            "x_r": ref.x_r, "y_r": ref.y_r, "phi_r": ref.phi_r, "omega_r": ref.omega_r,
-            "e1": e1, "e2": e2, "e3": e3,
-            "T1": T1, "T2": T2,
-            "rpm_right": w_r * _RAD_S_TO_RPM, "rpm_left": w_l * _RAD_S_TO_RPM,
-            "adc_linear": float(adc[0]), "adc_rotary": float(adc[1]),
+            "x": st.x,
+            "y": st.y,
+            "phi": st.phi,
+            "v": st.v,
+            "omega": st.omega,
+            "x_w": x_w,
+            "y_w": y_w,
+            "x_r": ref.x_r,
+            "y_r": ref.y_r,
+            "phi_r": ref.phi_r,
+            "omega_r": ref.omega_r,
+            "e1": e1,
+            "e2": e2,
+            "e3": e3,
+            "T1": T1,
+            "T2": T2,
+            "rpm_right": w_r * _RAD_S_TO_RPM,
+            "rpm_left": w_l * _RAD_S_TO_RPM,
+            "adc_linear": float(adc[0]),
+            "adc_rotary": float(adc[1]),
             # extras beyond the required keys
-            "t": st.t, "s_r": ref.s_r, "i1": st.i1, "i2": st.i2,
-            "theta1": st.theta1, "theta2": st.theta2, "adc_along": float(adc[2]),
+            "t": st.t,
+            "s_r": ref.s_r,
+            "i1": st.i1,
+            "i2": st.i2,
+            "theta1": st.theta1,
+            "theta2": st.theta2,
+            "adc_along": float(adc[2]),
         }
 
     def _contact(self) -> TouchReading:
