@@ -383,7 +383,7 @@ class Conductor:
                         self._fail(first, f"no answer within {stall_s:.1f} s ({how})")
             if now - start >= timeout_s:
                 self._fail(first, f"no answer within {timeout_s:.1f} s")
-        return replies
+        return {name: replies[name] for name in names}  # request order, not arrival order
 
     def _take(self, child: _Child, expect: Kind, pending: set[str], replies: dict[str, bytes]):
         """Consume the child's buffered frames: the awaited one, an ERROR, or a violation."""

@@ -15,7 +15,7 @@ import tomllib
 from collections.abc import Mapping
 from enum import IntEnum
 
-from emulator.lockstep.node import Node, Peer
+from emulator.lockstep.node import Node, NodeSpec, Peer
 
 _DELTA = struct.Struct("<q")
 _TOTAL = struct.Struct("<qI")  # total, number of calls
@@ -119,3 +119,23 @@ def u32(value: int) -> bytes:
 
 def delta(value: int) -> bytes:
     return _DELTA.pack(value)
+
+
+def probe_spec(name: str, tag: str | None = None) -> NodeSpec:
+    """A ``lockstep.probe`` node named ``name``."""
+    return NodeSpec(name, "lockstep.probe", f'tag = "{tag or name}"'.encode())
+
+
+def counter_spec(name: str, start: int = 0) -> NodeSpec:
+    """A ``lockstep.counter`` node starting at ``start``."""
+    return NodeSpec(name, "lockstep.counter", f"start = {start}".encode())
+
+
+def process_alive(pid: int) -> bool:
+    """True while ``pid`` exists and is not a zombie (Linux /proc; drills and tests)."""
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as f:
+            state = f.read().rsplit(b")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return False
+    return state != b"Z"

@@ -201,7 +201,7 @@ def _pack_result(out: list[bytes], res: TransactionResult) -> None:
     out.append(_U8.pack(len(res.messages)))
     for i, r in enumerate(res.messages):
         if r.message != res.transaction.messages[i]:
-            raise FieldRangeError(f"result[{i}].message", "is not message {i} of the transaction")
+            raise FieldRangeError(f"result[{i}].message", f"is not message {i} of the transaction")
         if len(r.acks) != len(r.data):
             raise FieldRangeError(f"result[{i}].acks", "needs one entry per data byte")
         _check(f"result[{i}].data", len(r.data), U16_MAX)
