@@ -27,7 +27,14 @@ def cycles_to_ns(cycles: int, fosc_hz: int) -> int:
 
 
 class PcapSink(Protocol):
-    def transaction(self, t_ns: int, result: TransactionResult) -> None: ...
+    def transaction(
+        self,
+        t_ns: int,
+        result: TransactionResult,
+        *,
+        timing: BusTiming | None = None,
+        stretch: StretchMap | None = None,
+    ) -> None: ...
 
 
 class VcdSink(Protocol):
@@ -45,6 +52,7 @@ class BusTracer:
         self,
         *,
         fosc_hz: int,
+        timing: BusTiming | None = None,
         pcap: PcapSink | None = None,
         vcd: VcdSink | None = None,
         vcd_window_ns: int = DEFAULT_VCD_WINDOW_NS,
@@ -53,6 +61,7 @@ class BusTracer:
         if vcd_window_ns < 0:
             raise ValueError(f"vcd_window_ns: {vcd_window_ns} must be >= 0")
         self.fosc_hz = fosc_hz
+        self.timing = timing
         self.pcap = pcap
         self.vcd = vcd
         self.vcd_window_ns = vcd_window_ns
@@ -88,21 +97,27 @@ class BusTracer:
             owned.append(ft)
             vcd = VcdWriter(ft, timing=timing)
         return cls(
-            fosc_hz=fosc_hz, pcap=pcap, vcd=vcd, vcd_window_ns=vcd_window_ns, owned=tuple(owned)
+            fosc_hz=fosc_hz,
+            timing=timing,
+            pcap=pcap,
+            vcd=vcd,
+            vcd_window_ns=vcd_window_ns,
+            owned=tuple(owned),
         )
 
     def ns(self, cycles: int) -> int:
         return cycles_to_ns(cycles, self.fosc_hz)
 
     def record(self, done: BusTransfer) -> None:
-        """Write one transaction at its start time; stretch goes to the VCD in ns."""
+        """Write one transaction at its start time; stretch goes along in ns. With ``timing``
+        the pcap stamps each message at its own (repeated) START."""
         if self._closed:
             return
         t0 = self.ns(done.start_cycle)
+        stretch = {k: self.ns(v) for k, v in done.stretch.items()} or None
         if self.pcap is not None:
-            self.pcap.transaction(t0, done.result)
+            self.pcap.transaction(t0, done.result, timing=self.timing, stretch=stretch)
         if self.vcd is not None and t0 < self.vcd_window_ns:
-            stretch = {k: self.ns(v) for k, v in done.stretch.items()} or None
             self.vcd.transaction(t0, done.result, stretch=stretch)
             self._last_vcd_end_ns = self.ns(done.end_cycle)
         self.recorded += 1

@@ -19,9 +19,11 @@ FOSC = 40_000_000
 @dataclass
 class FakePcap:
     calls: list = field(default_factory=list)
+    kw: tuple = ()
 
-    def transaction(self, t_ns, result) -> None:  # type: ignore[no-untyped-def]
+    def transaction(self, t_ns, result, *, timing=None, stretch=None) -> None:  # type: ignore[no-untyped-def]
         self.calls.append((t_ns, result))
+        self.kw = (timing, stretch)
 
 
 @dataclass
@@ -53,10 +55,11 @@ def test_tracer_default_window_is_first_100ms() -> None:
 
 def test_tracer_record_converts_start_and_stretch_to_ns() -> None:
     pcap, vcd = FakePcap(), FakeVcd()
-    tr = BusTracer(fosc_hz=FOSC, pcap=pcap, vcd=vcd)
+    tr = BusTracer(fosc_hz=FOSC, timing=BusTiming(), pcap=pcap, vcd=vcd)
     d = _done(1000, 3000, {(0, 1): 7})
     tr.record(d)
     assert pcap.calls == [(100_000, d.result)]
+    assert pcap.kw == (BusTiming(), {(0, 1): 700})
     assert vcd.calls == [(100_000, d.result, {(0, 1): 700})]
 
 
