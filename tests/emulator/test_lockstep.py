@@ -152,3 +152,9 @@ def test_lockstep_bad_node_name_raises_config_error() -> None:
 def test_lockstep_unknown_target_raises_value_error(rigs: dict[str, Conductor]) -> None:
     with pytest.raises(ValueError, match="'nobody' is not one of"):
         rigs["inprocess"].call("nobody", b"")
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_lockstep_cyclic_peers_nested_call_is_served(mode: str) -> None:
+    with Conductor([probe_spec("a"), probe_spec("b")], [("a", "b"), ("b", "a")], mode=mode) as c:
+        assert c.call("a", forward("b", forward("a", op(Op.ECHO, b"x")))) == b"a(b(x))"
