@@ -89,8 +89,21 @@ def enable_slave(
     r.INTCON = GIE_PEIE
 
 
+class _DeviceEntryPoints:
+    """The PIC18F452 device's firmware interface: the MSSP ISR is the high vector."""
+
+    def init(self, mcu: Any) -> None: ...
+
+    def isr_high(self, mcu: Any) -> None:
+        self.isr(mcu)  # type: ignore[attr-defined]
+
+    def isr_low(self, mcu: Any) -> None: ...
+
+    def main_loop(self, mcu: Any) -> None: ...
+
+
 @dataclass
-class EchoSlave:
+class EchoSlave(_DeviceEntryPoints):
     """Stores what the master writes; a read sends the stored bytes back, in order.
 
     ``isr_cycles`` is the ISR's cost before it touches SSPBUF/CKP; ``read_sspbuf=False`` models a
@@ -125,16 +138,14 @@ class EchoSlave:
             b = r.SSPBUF
             if st.D_A:
                 self.rx.append(b)
-            elif b == 0:
-                self.rx.clear()  # general call
             else:
-                self.rx.clear()
+                self.rx.clear()  # own address or general call: a new message
             if r.SSPCON2bits.SEN:
                 r.SSPCON1bits.CKP = 1
 
 
 @dataclass
-class RegisterFileSlave:
+class RegisterFileSlave(_DeviceEntryPoints):
     """16 byte registers: write [reg, d0, d1...] stores with auto-increment; a read returns
     registers from the pointer on. Costs ``isr_cycles`` per interrupt before touching SSPBUF."""
 
