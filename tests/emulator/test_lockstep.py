@@ -6,6 +6,7 @@ One conductor per mode is shared by the module (process start-up costs ~0.3 s).
 from __future__ import annotations
 
 import hashlib
+import os
 from collections.abc import Iterator
 
 import pytest
@@ -158,3 +159,10 @@ def test_lockstep_unknown_target_raises_value_error(rigs: dict[str, Conductor]) 
 def test_lockstep_cyclic_peers_nested_call_is_served(mode: str) -> None:
     with Conductor([probe_spec("a"), probe_spec("b")], [("a", "b"), ("b", "a")], mode=mode) as c:
         assert c.call("a", forward("b", forward("a", op(Op.ECHO, b"x")))) == b"a(b(x))"
+
+
+def test_lockstep_cpus_option_pins_children() -> None:
+    cpu = min(os.sched_getaffinity(0))
+    with Conductor([probe_spec("a")], cpus={cpu}) as c:
+        assert os.sched_getaffinity(c.pids()["a"]) == {cpu}
+        assert c.call("a", op(Op.ECHO, b"k")) == b"k"
