@@ -122,3 +122,29 @@ def test_trace_vcd_decodes_in_sigrok(tmp_path: Path) -> None:
         "Write", "Address write: 30", "ACK", "Data write: 00", "ACK", "Data write: C0", "ACK",
         "Data write: DE", "ACK",
     ]  # fmt: skip
+
+
+def test_trace_sfr_level_session_with_gaps_decodes_in_sigrok(tmp_path: Path) -> None:
+    pytest.importorskip("protocol.vcd", reason="protocol/vcd.py has not landed yet")
+    sigrok = shutil.which("sigrok-cli")
+    if sigrok is None:
+        pytest.skip("sigrok-cli is not installed")
+    from tests.emulator.test_mssp_firmware import SfrMaster
+
+    vcd_path = tmp_path / "s.vcd"
+    tracer = BusTracer.to_files(fosc_hz=FOSC, timing=BusTiming(), vcd_path=vcd_path)
+    master, bus, _ = rig((0x20, EchoSlave(isr_cycles=60)), tracer=tracer)
+    d = SfrMaster(master, gap=30)  # the master firmware idles 30 cycles after every SSPIF
+    d.start()
+    d.send(0x40)
+    d.send(0x7E)
+    d.restart()
+    d.send(0x41)
+    got = d.recv(ack=False)
+    d.stop()
+    bus.close()
+    assert got == 0x7E
+    assert _sigrok_bytes(sigrok, vcd_path) == [
+        "Write", "Address write: 20", "ACK", "Data write: 7E", "ACK",
+        "Read", "Address read: 20", "ACK", "Data read: 7E", "NACK",
+    ]  # fmt: skip
