@@ -1,0 +1,262 @@
+"""The PIC18F452 device model: SFRs, peripherals, interrupts and the firmware run loop.
+
+Why this shape: firmware here is Python that talks to the chip only through SFRs and charges its
+own execution time with ``mcu.spend(cycles)``. Time only moves through ``spend``, ``wait_until``
+and ``run_until``; scheduler events (timer overflow, ADC done, MSSP steps) fire at their exact
+cycle inside those calls, and an enabled interrupt runs its ISR right there (latency and context
+cost from :mod:`emulator.pic18.costs`), preempting the code that was spending.
+
+Firmware interface (duck-typed, see :class:`Firmware`)::
+
+    fw.init(mcu)        # once, at the first run_until (after reset)
+    fw.isr_high(mcu)    # high-priority vector (and the only vector when RCON.IPEN = 0)
+    fw.isr_low(mcu)     # low-priority vector
+    fw.main_loop(mcu)   # one pass of while(1); returns when it has nothing to do
+
+``main_loop`` runs after ``init`` and again after every interrupt that returns to the idle MCU;
+if an interrupt ran during a pass, the pass is repeated (the C loop would come round again).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Protocol
+
+from emulator.clock import NEVER, Scheduler
+from emulator.errors import ConfigError, RigError
+from emulator.pic18 import costs
+from emulator.pic18.adc import Adc
+from emulator.pic18.ccp import Ccp
+from emulator.pic18.encoder import EncoderInput
+from emulator.pic18.interrupts import HIGH, InterruptController
+from emulator.pic18.mssp import MSSP
+from emulator.pic18.ports import Ports
+from emulator.pic18.sfr import Mode, pic18f452_file
+from emulator.pic18.timer0 import Timer0
+from emulator.pic18.timer1 import Timer13
+from emulator.pic18.timer2 import Timer2
+
+DEFAULT_FOSC_HZ = 40_000_000
+MAX_FOSC_HZ = 40_000_000
+_FOSC_PER_FCY = 4
+#: Back-to-back vectorings without returning to the interrupted code before the model calls
+#: it an interrupt storm (an ISR that never clears its flag): a firmware bug, not a hang.
+MAX_BACK_TO_BACK_ISRS = 100_000
+_IRQ_REGS = ("INTCON", "INTCON2", "INTCON3", "RCON", "PIR1", "PIR2", "PIE1", "PIE2", "IPR1",
+             "IPR2")
+
+
+class Firmware(Protocol):
+    """What the device calls; every method receives the device."""
+
+    def init(self, mcu: PIC18F452) -> None: ...
+    def isr_high(self, mcu: PIC18F452) -> None: ...
+    def isr_low(self, mcu: PIC18F452) -> None: ...
+    def main_loop(self, mcu: PIC18F452) -> None: ...
+
+
+class PIC18F452:
+    """One MCU. ``mcu.sfr`` is the firmware's register view; ``mcu.regs`` the peripheral side."""
+
+    def __init__(self, firmware: Firmware | None = None, *, fosc_hz: int = DEFAULT_FOSC_HZ,
+                 mode: Mode = "strict", name: str = "pic18f452") -> None:
+        if not 0 < fosc_hz <= MAX_FOSC_HZ or fosc_hz % _FOSC_PER_FCY:
+            raise ConfigError(f"fosc_hz: {fosc_hz} must be a multiple of 4 in (0, 40 MHz]")
+        self.name = name
+        self.fosc_hz = fosc_hz
+        self.fcy_hz = fosc_hz // _FOSC_PER_FCY
+        self.sched = Scheduler(fcy_hz=self.fcy_hz)
+        self.regs = pic18f452_file(mode=mode)
+        self.sfr = self.regs.view
+        self.irq = InterruptController(self.regs)
+        self.timer0 = Timer0(self.regs, self.sched)
+        self.timer1 = Timer13(self.regs, self.sched, n=1)
+        self.timer3 = Timer13(self.regs, self.sched, n=3)
+        self.timer2 = Timer2(self.regs, self.sched)
+        self.ccp1 = Ccp(self.regs, self.timer2, n=1)
+        self.ccp2 = Ccp(self.regs, self.timer2, n=2)
+        self.adc = Adc(self.regs, self.sched, fosc_hz=fosc_hz)
+        self.ports = Ports(self.regs)
+        self.mssp = MSSP(self.regs, self.sched, cpu=self)
+        self.encoder = EncoderInput(self.timer0, self.timer1, self.timer3,
+                                    notify=self.request_interrupt_check)
+        for reg_name in _IRQ_REGS:
+            self.regs.hook(reg_name, write=self._irq_reg_written)
+        self.firmware = firmware
+        self.isr_high_count = 0
+        self.isr_low_count = 0
+        self._depth = 0
+        self._in_main = False
+        self._isr_in_pass = False
+        self._main_due = False
+        self._started = False
+        self._irq_dirty = False
+
+    # -- lifecycle ------------------------------------------------------------------------------
+    def load(self, firmware: Firmware) -> None:
+        """Install firmware; ``init`` runs at the next ``start``/``run_until``."""
+        self.firmware = firmware
+        self._started = False
+
+    def reset(self) -> None:
+        """Power-on reset of registers and peripherals (the clock keeps counting)."""
+        self.regs.reset()
+        for p in (self.irq, self.timer0, self.timer1, self.timer3, self.timer2, self.ccp1,
+                  self.ccp2, self.adc, self.ports, self.mssp, self.encoder):
+            p.reset()
+        self._started = False
+        self._main_due = False
+
+    def start(self) -> None:
+        """Run ``firmware.init`` (charging whatever it spends); the first main pass is due."""
+        if self._started:
+            return
+        self._started = True
+        if self.firmware is not None:
+            self._in_main = True
+            try:
+                self.firmware.init(self)
+            finally:
+                self._in_main = False
+        self._main_due = True
+
+    # -- time -----------------------------------------------------------------------------------
+    @property
+    def now(self) -> int:
+        return self.sched.now
+
+    @property
+    def in_isr(self) -> int:
+        """Nesting depth of running ISRs (0 in main code)."""
+        return self._depth
+
+    def spend(self, cycles: int) -> None:
+        """The code now running is busy for ``cycles``; events and ISRs falling due meanwhile
+        run at their cycle and lengthen the elapsed time by what they spend."""
+        if cycles < 0:
+            raise ValueError(f"cycles: {cycles} must be >= 0")
+        if self._irq_dirty:
+            self._check()
+        s = self.sched
+        end = s.now + cycles
+        while s.next_cycle <= end:
+            rest = end - s.next_cycle
+            s.fire_next()
+            self._check()
+            end = s.now + rest
+        s.now = end
+
+    def wait_until(self, predicate: Callable[[], object], *,
+                   timeout_cycles: int | None = None) -> bool:
+        """A polling loop: jump event to event (servicing ISRs) until ``predicate()`` holds.
+        Returns False when ``timeout_cycles`` pass first (the clock is then at the deadline)."""
+        s = self.sched
+        deadline = NEVER if timeout_cycles is None else s.now + timeout_cycles
+        if self._irq_dirty:
+            self._check()
+        while not predicate():
+            nxt = s.next_cycle
+            if nxt > deadline:
+                if deadline == NEVER:
+                    raise RigError(f"{self.name}: wait_until at cycle {s.now} can never end "
+                                   "(no pending event and no timeout)")
+                s.now = max(s.now, deadline)
+                return bool(predicate())
+            s.fire_next()
+            self._check()
+        return True
+
+    def run_until(self, cycle: int) -> None:
+        """Advance to ``cycle``: run due main passes and ISRs; idle time jumps event to event.
+        A busy main pass or ISR may leave the clock past ``cycle``."""
+        if not self._started:
+            self.start()
+        s = self.sched
+        if self._in_main or self._depth:  # called from firmware context through a peripheral
+            self.spend(max(0, cycle - s.now))
+            return
+        self._check()
+        while True:
+            if self._main_due and s.now <= cycle:
+                self._run_main(cycle)
+            if s.next_cycle > cycle:
+                break
+            s.fire_next()
+            self._check()
+        if s.now < cycle:
+            s.now = cycle
+
+    def _run_main(self, limit: int) -> None:
+        self._main_due = False
+        fw = self.firmware
+        if fw is None:
+            return
+        while True:
+            self._in_main = True
+            self._isr_in_pass = False
+            try:
+                fw.main_loop(self)
+            finally:
+                self._in_main = False
+            if not self._isr_in_pass:
+                return
+            if self.sched.now >= limit:
+                self._main_due = True
+                return
+
+    # -- interrupts -----------------------------------------------------------------------------
+    def request_interrupt_check(self) -> None:
+        """A flag changed outside a scheduler event; service it at the next time step."""
+        self._irq_dirty = True
+
+    def _irq_reg_written(self, old: int, new: int) -> None:
+        self._irq_dirty = True
+
+    def service_interrupts(self) -> int:
+        """Run any pending enabled ISR now; returns the cycles that took."""
+        start = self.sched.now
+        self._check()
+        return self.sched.now - start
+
+    def _check(self) -> None:
+        self._irq_dirty = False
+        pending = self.irq.pending
+        level = pending()
+        storm = 0
+        while level:
+            storm += 1
+            if storm > MAX_BACK_TO_BACK_ISRS:
+                raise RigError(f"{self.name}: interrupt storm at cycle {self.sched.now} "
+                               "(an ISR does not clear its flag)")
+            self._vector(level)
+            level = pending()
+
+    def _vector(self, level: int) -> None:
+        self.irq.enter(level)
+        fw = self.firmware
+        idle = self._depth == 0 and not self._in_main
+        if level == HIGH:
+            self.isr_high_count += 1
+            save, restore = costs.CONTEXT_SAVE_HIGH, costs.CONTEXT_RESTORE_HIGH
+            isr = None if fw is None else fw.isr_high
+        else:
+            self.isr_low_count += 1
+            save, restore = costs.CONTEXT_SAVE_LOW, costs.CONTEXT_RESTORE_LOW
+            isr = None if fw is None else fw.isr_low
+        self._depth += 1
+        try:
+            self.spend(costs.INTERRUPT_LATENCY + save)
+            if isr is not None:
+                isr(self)
+            self.spend(restore + costs.RETFIE)
+        finally:
+            self._depth -= 1
+        self.irq.retfie(level)
+        if self._in_main:
+            self._isr_in_pass = True
+        elif idle:
+            self._main_due = True
+
+    # -- plant coupling helpers -----------------------------------------------------------------
+    def cycles_to_ns(self, cycles: int) -> int:
+        return self.sched.cycles_to_ns(cycles)
