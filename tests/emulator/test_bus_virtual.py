@@ -387,3 +387,22 @@ def test_session_start_then_stop_records_nothing_but_holds_bus() -> None:
     s = bus.session()
     end = s.stop(s.start(0))
     assert tr.records == [] and bus.busy_until == end == 200
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    addr_s=st.integers(0, 500),
+    write_s=st.integers(0, 500),
+    read_s=st.integers(0, 500),
+    n=st.integers(1, 4),
+    nack_after=st.one_of(st.none(), st.integers(1, 4)),
+)
+def test_run_transaction_end_cycle_agrees_with_cycle_timing_rule(  # type: ignore[no-untyped-def]
+    addr_s, write_s, read_s, n, nack_after
+) -> None:
+    t = FakeTarget(
+        0x10, addr_stretch=addr_s, write_stretch=write_s, read_stretch=read_s, nack_after=nack_after
+    )
+    txn = i2c_rdwr(I2CMessage.write(0x10, bytes(range(n))), I2CMessage.read(0x10, n))
+    result, stretch, end = run_transaction(txn, 77, [t], T100)
+    assert end == 77 + T100.transaction([m.wire_bytes for m in result.messages], stretch)
