@@ -16,7 +16,19 @@ from typing import Literal, Protocol
 
 import numpy as np
 
-from hostplant.dynamics import II1, II2, IPHI, ITH1, ITH2, IV, IW, N_INPUTS, N_STATES, FloatMatrix
+from hostplant.dynamics import (
+    IDIST,
+    II1,
+    II2,
+    IPHI,
+    ITH1,
+    ITH2,
+    IV,
+    IW,
+    N_INPUTS,
+    N_STATES,
+    FloatMatrix,
+)
 from hostplant.params import MotorParams, RobotParams
 
 ActuatorName = Literal["ideal", "dcmotor"]
@@ -48,6 +60,7 @@ def _kinematic_rows(a: FloatMatrix, robot: RobotParams) -> None:
     a[ITH1, IW] = robot.b / robot.r
     a[ITH2, IV] = 1.0 / robot.r
     a[ITH2, IW] = -robot.b / robot.r
+    a[IDIST, IV] = 1.0  # distance within the step, for the pose quadrature
 
 
 def _wheel_speeds(z: list[float], robot: RobotParams) -> tuple[float, float]:

@@ -11,6 +11,10 @@ Only the position (x, y) is nonlinear: ``x' = v·cos φ``, ``y' = v·sin φ`` (k
 satisfy the nonholonomic constraint (3) identically). It is integrated with classical RK4 whose
 stage values of v and φ come from the exact drive solution at t, t+h/2 and t+h. Because (x, y) do
 not feed back, RK4's stages 2 and 3 coincide and the step is Simpson's rule: fourth order in h.
+One refinement keeps that true when L/R ≪ h (where v carries a fast current transient Simpson
+cannot resolve): the distance D = ∫v dt over the step is an extra exact drive state, and
+``Δx = cos φ_m·ΔD + Simpson[v·(cos φ − cos φ_m)]`` (same for y with sin), so the fast part of v is
+integrated exactly and Simpson only sees a term that is O(ω·h) small.
 
 Everything in the stepping loop is plain Python floats; numpy is used only to build Φ and Γ once
 per distinct step length.
@@ -25,9 +29,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 # Indices of the drive state vector z. The first N_DYNAMIC states feed back; the rest are pure
-# integrators (their columns of A are zero), which the stepping code relies on.
-IV, IW, II1, II2, IPHI, ITH1, ITH2 = range(7)
-N_STATES = 7
+# integrators (their columns of A are zero), which the stepping code relies on. IDIST is the
+# distance travelled since the start of the current step (reset every step).
+IV, IW, II1, II2, IPHI, ITH1, ITH2, IDIST = range(8)
+N_STATES = 8
 N_DYNAMIC = 4
 N_INPUTS = 2
 
@@ -69,7 +74,7 @@ def zoh_rows(a: FloatMatrix, b: FloatMatrix, h: float) -> tuple[Row, ...]:
     e = expm(aug * h)
     phi, gamma = e[:n, :n], e[:n, n:]
     if not np.array_equal(phi[:, N_DYNAMIC:], np.eye(n)[:, N_DYNAMIC:]):
-        raise ValueError("A: integrator states must not feed back (columns 4..6 must be zero)")
+        raise ValueError("A: integrator states must not feed back (columns 4..7 must be zero)")
     return tuple(
         (
             float(phi[k, 0]),
@@ -92,6 +97,7 @@ def apply_rows(rows: tuple[Row, ...], z: list[float], u1: float, u2: float) -> l
     out[IPHI] += z[IPHI]
     out[ITH1] += z[ITH1]
     out[ITH2] += z[ITH2]
+    out[IDIST] += z[IDIST]
     return out
 
 
@@ -102,7 +108,7 @@ class Stepper:
 
     def __init__(self, a: FloatMatrix, b: FloatMatrix) -> None:
         if a.shape != (N_STATES, N_STATES) or b.shape != (N_STATES, N_INPUTS):
-            raise ValueError(f"A/B: expected shapes (7, 7)/(7, 2), got {a.shape}/{b.shape}")
+            raise ValueError(f"A/B: expected shapes (8, 8)/(8, 2), got {a.shape}/{b.shape}")
         self._a = a
         self._b = b
         self._cache: OrderedDict[float, tuple[Row, ...]] = OrderedDict()
@@ -120,14 +126,18 @@ class Stepper:
     def step(
         self, z: list[float], x: float, y: float, u1: float, u2: float, h: float
     ) -> tuple[list[float], float, float]:
-        """Return (z, x, y) at t + h: exact drive, RK4 (here Simpson) on the position."""
+        """Return (z, x, y) at t + h: exact drive, RK4 (here Simpson) on the position.
+
+        ``z[IDIST]`` must be 0 on entry; it is 0 again in the returned state.
+        """
         rows = self.half_rows(h)
         zm = apply_rows(rows, z, u1, u2)
         z1 = apply_rows(rows, zm, u1, u2)
-        v0, p0 = z[IV], z[IPHI]
-        vm, pm = zm[IV], zm[IPHI]
-        v1, p1 = z1[IV], z1[IPHI]
-        c = h / 6.0
-        x += c * (v0 * math.cos(p0) + 4.0 * vm * math.cos(pm) + v1 * math.cos(p1))
-        y += c * (v0 * math.sin(p0) + 4.0 * vm * math.sin(pm) + v1 * math.sin(p1))
+        v0, v1 = z[IV], z1[IV]
+        p0, pm, p1 = z[IPHI], zm[IPHI], z1[IPHI]
+        cm, sm = math.cos(pm), math.sin(pm)
+        dist, c = z1[IDIST], h / 6.0
+        z1[IDIST] = 0.0
+        x += cm * dist + c * (v0 * (math.cos(p0) - cm) + v1 * (math.cos(p1) - cm))
+        y += sm * dist + c * (v0 * (math.sin(p0) - sm) + v1 * (math.sin(p1) - sm))
         return z1, x, y

@@ -55,14 +55,15 @@ class RobotParams:
 class MotorParams:
     """One brushed DC gearmotor per wheel (both wheels identical), referred as documented.
 
-    Defaults: a 24 V, 1:100 gearmotor; stall torque at the wheel N·Kt·V/R = 18 N·m, no-load wheel
-    speed V/(Ke·N) = 8 rad/s (0.4 m/s robot speed), electrical time constant L/R = 0.25 ms.
+    Defaults: a 24 V, 1:100 gearmotor; stall current 8 A, stall torque at the wheel N·Kt·V/R =
+    32 N·m (twice the ≈16 N·m the default controller asks in its first tick), no-load wheel speed
+    V/(Ke·N) = 6 rad/s (0.3 m/s robot speed), electrical time constant L/R = 0.25 ms.
     """
 
-    resistance: float = 4.0  #: armature resistance R, ohm
-    inductance: float = 1.0e-3  #: armature inductance L, H (0 = purely resistive armature)
-    kt: float = 0.03  #: torque constant Kt, N·m/A (motor shaft)
-    ke: float = 0.03  #: back-EMF constant Ke, V·s/rad (motor shaft)
+    resistance: float = 3.0  #: armature resistance R, ohm
+    inductance: float = 0.75e-3  #: armature inductance L, H (0 = purely resistive armature)
+    kt: float = 0.04  #: torque constant Kt, N·m/A (motor shaft)
+    ke: float = 0.04  #: back-EMF constant Ke, V·s/rad (motor shaft)
     gear_ratio: float = 100.0  #: N, motor revolutions per wheel revolution
     friction: float = 0.02  #: viscous friction referred to the wheel, N·m·s/rad
     supply_voltage: float = 24.0  #: V; duty 1.0 applies +V, duty −1.0 applies −V

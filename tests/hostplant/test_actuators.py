@@ -112,24 +112,34 @@ def test_dcmotor_short_time_constant_is_stable_and_matches_resistive_limit() -> 
     assert runs[0][2:] == pytest.approx(runs[1][2:], abs=1e-6)  # currents (A), torques (N·m)
 
 
+def _duty_stepped_run(dt: float) -> tuple[float, ...]:
+    p = Plant(actuator="dcmotor", dt=dt)
+    for k in range(30):  # a new duty every 10 ms excites the 0.25 ms current transient each time
+        p.set_duties(0.3 * math.sin(0.7 * k), 0.2 * math.cos(0.4 * k))
+        p.advance(0.01)
+    st = p.state
+    return st.x, st.y, st.phi, st.v, st.i1
+
+
 def test_dcmotor_one_millisecond_step_is_accurate_for_default_motor() -> None:
-    finals = []
-    for dt in (1e-3, 1e-4):
-        p = Plant(actuator="dcmotor", dt=dt)
-        p.set_duties(0.3, 0.1)
-        p.advance(0.3)
-        finals.append((p.state.x, p.state.y, p.state.phi, p.state.v, p.state.i1))
-    assert finals[0][:2] == pytest.approx(finals[1][:2], abs=1e-7)  # 0.1 µm after 0.3 s
-    assert finals[0][2:] == pytest.approx(finals[1][2:], rel=1e-9)
+    coarse, fine = _duty_stepped_run(1e-3), _duty_stepped_run(5e-5)
+    assert coarse[:2] == pytest.approx(fine[:2], abs=1e-11)  # position, m
+    assert coarse[2:] == pytest.approx(fine[2:], rel=1e-9)
 
 
 def test_dcmotor_can_deliver_five_newton_metres_in_initial_transient() -> None:
-    mp = MOTOR
-    duty = 5.0 / mp.stall_torque  # stall duty for 5 N·m
+    mp, n = MOTOR, MOTOR.gear_ratio
     p = Plant(actuator="dcmotor")
-    p.set_duties(duty, duty)
-    p.advance(0.0015)  # six electrical time constants
-    assert p.applied_torques()[0] == pytest.approx(5.0, rel=0.05)
+    for _ in range(8):  # back-EMF-compensated torque servo, updated every 0.25 ms
+        w_r, w_l = p.wheel_speeds()
+        duties = [
+            (mp.resistance * 5.0 / (mp.kt * n) + mp.ke * n * w) / mp.supply_voltage
+            for w in (w_r, w_l)
+        ]
+        p.set_duties(*duties)
+        p.advance(0.00025)
+    assert max(duties) < 0.5  # half the supply is enough
+    assert p.applied_torques() == pytest.approx((5.0, 5.0), rel=0.05)
 
 
 def test_dcmotor_duty_is_clamped_to_unit_range() -> None:
