@@ -86,11 +86,21 @@ sub_wrap#v(n*8):
         return
         endm
 
-; add_sat<8n>: A = sat(A + B). On overflow both operands share a sign: B's sign picks the limit.
+; add_sat<8n>: A = sat(A + B). Overflow needs equal operand signs and a result of the other sign;
+; then B's sign picks the limit. Detected from sign bits, not OV: gpsim 0.31 sets OV wrongly after
+; ADDWF/ADDWFC (SUBWF/SUBWFB are right), and the sign test is correct on silicon too.
 ADDSAT_ROUTINE macro n
 add_sat#v(n*8):
+        movf    A0+n-1, W, A
+        xorwf   B0+n-1, W, A
+        movwf   TMP, A
         ADDN    n
-        bnov    add_sat#v(n*8)_done
+        btfsc   TMP, 7, A
+        bra     add_sat#v(n*8)_done
+        movf    A0+n-1, W, A
+        xorwf   B0+n-1, W, A
+        btfss   WREG, 7, A
+        bra     add_sat#v(n*8)_done
         btfsc   B0+n-1, 7, A
         bra     add_sat#v(n*8)_min
         SETMAX  n

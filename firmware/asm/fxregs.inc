@@ -9,6 +9,7 @@
         DFLAGS                              ; divide: bit 0 saturated, bit 1 divide by zero
         D0, D1                              ; sin: table difference
         P0, P1, P2                          ; sin: interpolation product
+        TMP                                 ; saturation: operand sign test
         endc
 
 DFLAG_SAT       equ     0

@@ -39,11 +39,17 @@ nullfn:
         NARROW_ROUTINE 8, 3
         NARROW_ROUTINE 8, 4
 
-; neg_sat<8n>: A = -A, saturating -min to max
+; neg_sat<8n>: A = -A, saturating -min to max. Only 0 and min keep their sign under negation, so
+; "negative before and after" means min (sign test rather than OV, see ADDSAT_ROUTINE).
 NEGSAT_ROUTINE macro n
 neg_sat#v(n*8):
+        movf    A0+n-1, W, A
+        movwf   TMP, A
         NEGN    A0, n
-        bnov    neg_sat#v(n*8)_done
+        movf    A0+n-1, W, A
+        andwf   TMP, W, A
+        btfss   WREG, 7, A
+        bra     neg_sat#v(n*8)_done
         SETMAX  n
 neg_sat#v(n*8)_done:
         return
@@ -157,7 +163,7 @@ div_zero:
         movf    B1, W, A
         subwfb  A3, W, A
         bc      div_sat
-        movlw   16
+        movlw   d'16'
         movwf   CNT, A
 div_loop:
         bcf     STATUS, C, A

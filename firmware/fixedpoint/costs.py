@@ -35,17 +35,17 @@ BRANCH_CYCLES = 2
 #: gpsim-measured worst case, CALL..RETURN inclusive (names are the routines' labels).
 MEASURED: dict[str, int] = {
     "nullfn": 4,
-    "add_wrap8": 6, "sub_wrap8": 6, "add_sat8": 12, "sub_sat8": 12, "neg_sat8": 10,
-    "add_wrap16": 8, "sub_wrap16": 8, "add_sat16": 15, "sub_sat16": 15, "neg_sat16": 13,
-    "add_wrap24": 10, "sub_wrap24": 10, "add_sat24": 18, "sub_sat24": 18, "neg_sat24": 16,
-    "add_wrap32": 12, "sub_wrap32": 12, "add_sat32": 21, "sub_sat32": 21, "neg_sat32": 19,
+    "add_wrap8": 6, "sub_wrap8": 6, "add_sat8": 20, "sub_sat8": 12, "neg_sat8": 15,
+    "add_wrap16": 8, "sub_wrap16": 8, "add_sat16": 23, "sub_sat16": 15, "neg_sat16": 18,
+    "add_wrap24": 10, "sub_wrap24": 10, "add_sat24": 26, "sub_sat24": 18, "neg_sat24": 21,
+    "add_wrap32": 12, "sub_wrap32": 12, "add_sat32": 29, "sub_sat32": 21, "neg_sat32": 24,
     "sat16to8": 15, "sat24to8": 17, "sat24to16": 16,
     "sat32to8": 19, "sat32to16": 18, "sat32to24": 17,
     "sat64to8": 27, "sat64to16": 26, "sat64to24": 25, "sat64to32": 24,
     "mul16s": 44,
     "mul32s": 168,
     "mul32lo": 62,
-    "div32s16": 441,
+    "div32s16": 333,
     "sin16": 52,
     "cos16": 54,
 }

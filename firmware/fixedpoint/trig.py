@@ -87,3 +87,16 @@ def sintab_inc() -> str:
         chunk = ", ".join(f"0x{w:04X}" for w in words[k : k + per_line])
         lines.append(f"        dw      {chunk}")
     return "\n".join(lines) + "\n"
+
+
+def sin_rad_error_bound(fmt: Q) -> float:
+    """Bound of |sin(to_bam(x)) - sin(x)| over every raw x of a 16-bit radian ``fmt``.
+
+    sin is 1-Lipschitz, so the angle error adds directly: half a BAM step from the rounding
+    shift plus max|x| times the constant's error, both in BAM steps of 2*pi/65536 rad.
+    """
+    k, shift = rad_to_bam_const(fmt)
+    ideal = BAM_TURN / (2 * math.pi) / (1 << fmt.frac_bits) * (1 << shift)
+    worst_x = max(-fmt.min_raw, fmt.max_raw)
+    bam_err = 0.5 + worst_x * abs(k - ideal) / (1 << shift)
+    return SIN_MAX_ERROR + bam_err * 2 * math.pi / BAM_TURN
