@@ -123,7 +123,7 @@ def _duty_stepped_run(dt: float) -> tuple[float, ...]:
 
 def test_dcmotor_one_millisecond_step_is_accurate_for_default_motor() -> None:
     coarse, fine = _duty_stepped_run(1e-3), _duty_stepped_run(5e-5)
-    assert coarse[:2] == pytest.approx(fine[:2], abs=1e-10)  # position, m (plain Simpson: 5e-9)
+    assert coarse[:2] == pytest.approx(fine[:2], abs=1e-10)  # position, m (plain Simpson: 2.5e-8)
     assert coarse[2:] == pytest.approx(fine[2:], rel=1e-9)
 
 
