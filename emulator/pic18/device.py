@@ -156,10 +156,10 @@ class PIC18F452:
             self._check()
         while not predicate():
             nxt = s.next_cycle
+            if nxt == NEVER and deadline == NEVER:
+                raise RigError(f"{self.name}: wait_until at cycle {s.now} can never end "
+                               "(no pending event and no timeout)")
             if nxt > deadline:
-                if deadline == NEVER:
-                    raise RigError(f"{self.name}: wait_until at cycle {s.now} can never end "
-                                   "(no pending event and no timeout)")
                 s.now = max(s.now, deadline)
                 return bool(predicate())
             s.fire_next()
