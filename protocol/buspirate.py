@@ -107,6 +107,9 @@ Peripherals = BitStruct(
     "cs" / Flag,
 )
 
+WriteThenReadLengths = Struct("wlen" / Int16ub, "rlen" / Int16ub)
+WTR_HEADER_LEN = WriteThenReadLengths.sizeof()
+
 WriteThenRead = Struct(
     "cmd" / Const(bytes([CMD_WRITE_THEN_READ])),
     "wlen" / Rebuild(Int16ub, len_(this.data)),
@@ -365,7 +368,7 @@ class BusPirateDevice:
         except (UnknownCommandError, FieldRangeError) as e:
             # The offending byte is dropped, the mode kept; replies already due ride on the error.
             self._co = self._new_co()
-            e.partial_reply = bytes(self._out)  # type: ignore[attr-defined]
+            e.partial_reply = bytes(self._out)  # type: ignore[union-attr]
             self._out.clear()
             raise
         out = bytes(self._out)
@@ -448,10 +451,10 @@ class BusPirateDevice:
 
     def _write_then_read(self) -> _Co:
         header = bytearray()
-        for _ in range(4):
+        for _ in range(WTR_HEADER_LEN):
             header.append((yield))
-        wlen = int.from_bytes(header[:2], "big")
-        rlen = int.from_bytes(header[2:], "big")
+        lengths = WriteThenReadLengths.parse(bytes(header))
+        wlen, rlen = int(lengths.wlen), int(lengths.rlen)
         if wlen > WRITE_THEN_READ_MAX or rlen > WRITE_THEN_READ_MAX:
             if self.strict:
                 raise FieldRangeError("buspirate.write_then_read", f"wlen {wlen} / rlen {rlen}")
@@ -482,7 +485,7 @@ def parse_write_then_read(command: bytes) -> tuple[bytes, int]:
         if "expected" in str(e) and "parsed" in str(e):
             raise UnknownCommandError("buspirate.write_then_read.cmd", "not 0x08") from None
         raise TruncatedError("buspirate.write_then_read.data", str(e).split("\n")[-1]) from None
-    size = 5 + c.wlen
+    size = 1 + WTR_HEADER_LEN + c.wlen
     if len(command) > size:
         raise OverlongError("buspirate.write_then_read", f"{len(command) - size} extra byte(s)")
     return bytes(c.data), int(c.rlen)
