@@ -110,7 +110,7 @@ class Register:
 
     __slots__ = (
         "name", "address", "reset_value", "raw", "fields", "read_hook", "write_hook", "bits",
-        "_file", "_keep", "_wmask", "_rcmask", "_rmask", "_badmask", "_umask", "_ureset",
+        "_file", "_keep", "_wmask", "_rcmask", "_rmask", "_badmask", "_chk", "_umask", "_ureset",
     )
 
     def __init__(self, spec: RegisterSpec, file: SfrFile) -> None:
@@ -143,6 +143,7 @@ class Register:
         self._keep = REG_MASK & ~(self._wmask | self._rcmask)
         self._rmask = REG_MASK & ~bits_of["w"]
         self._badmask = REG_MASK & ~sum(1 << b for b in access_of)
+        self._chk = self._badmask | ~REG_MASK  # ~REG_MASK catches negatives and values > 0xFF
         if self.reset_value & self._badmask:
             raise ValueError(f"{spec.name}: reset value sets unimplemented bits")
         self._umask = umask
@@ -157,12 +158,8 @@ class Register:
         return h()
 
     def write(self, value: int) -> None:
-        if not 0 <= value <= REG_MASK:
-            raise ValueError(f"{self.name}: {value!r} does not fit {REG_WIDTH} bits")
-        if value & self._badmask:
-            self._file.violation(f"{self.name}: write 0x{value:02X} sets unimplemented bits "
-                                 f"0x{value & self._badmask:02X}")
-            value &= ~self._badmask
+        if value & self._chk:  # one test on the hot path: out of range or unimplemented bits
+            value = self._refuse(value)
         if (value & self._umask) != self._ureset:
             names = [f.name for f in self.fields.values()
                      if not f.modelled and (value ^ self.reset_value) & f.mask]
@@ -174,6 +171,13 @@ class Register:
         h = self.write_hook
         if h is not None:
             h(old, new)
+
+    def _refuse(self, value: int) -> int:
+        if not 0 <= value <= REG_MASK:
+            raise ValueError(f"{self.name}: {value!r} does not fit {REG_WIDTH} bits")
+        self._file.violation(f"{self.name}: write 0x{value:02X} sets unimplemented bits "
+                             f"0x{value & self._badmask:02X}")
+        return value & ~self._badmask
 
     # -- peripheral helpers ---------------------------------------------------------------------
     def add_write_hook(self, hook: WriteHook) -> None:

@@ -221,3 +221,26 @@ def test_device_reset_restores_power_on_registers() -> None:
     mcu.spend(50)
     mcu.reset()
     assert mcu.sfr.T0CON == 0xFF and mcu.timer0.count() == 0 and mcu.now == 50
+
+
+def test_device_mssp_write_then_read_between_two_devices_over_virtual_bus() -> None:
+    from emulator.bus import open_bus
+    from protocol.timing import BusTiming
+    from protocol.transaction import I2CMessage, i2c_rdwr
+    from tests.emulator.test_mssp_firmware import EchoSlave, enable_slave
+
+    bus = open_bus("virtual://", timing=BusTiming(100_000), fosc_hz=40_000_000)
+    master = PIC18F452()
+    master.mssp.bus = bus
+    master.sfr.SSPADD = 99
+    master.sfr.SSPCON1 = 0x28  # SSPEN, I2C master
+    echo = EchoSlave(isr_cycles=100)
+    slave = PIC18F452(echo)  # type: ignore[arg-type]
+    enable_slave(slave, 0x20)  # type: ignore[arg-type]
+    bus.attach(slave.mssp)  # type: ignore[attr-defined]
+    res = master.mssp.master_transfer(i2c_rdwr(I2CMessage.write(0x20, b"\x11\x22"),
+                                               I2CMessage.read(0x20, 2)))
+    assert bytes(echo.rx) == b"\x11\x22" and res.read_data == (b"\x11\x22",)
+    stretch = LAT + costs.CONTEXT_SAVE_HIGH + 100  # CKP set by the ISR after its cost
+    assert master.now == (1 + 3 * 9 + 1 + 3 * 9 + 1) * 100 + 2 * stretch
+    assert slave.isr_high_count >= echo.isr_count >= 4
