@@ -106,8 +106,9 @@ INT32_MIN = -(1 << 31)
 INT32_MAX = (1 << 31) - 1
 INT32_MODULUS = 1 << 32
 
-#: Torque: Q3.12, 1 LSB = 1/4096 N·m, range -8 .. +7.99976 N·m at the wheel.
-TORQUE_FRAC_BITS = 12
+#: Torque: Q5.10, 1 LSB = 1/1024 N·m, range -32 .. +31.999 N·m at the wheel (the gearmotor's
+#: stall torque is 32 N·m and the controller asks ~16 N·m in the first tick of the transient).
+TORQUE_FRAC_BITS = 10
 #: Wheel speed: Q5.10, 1 LSB = 1/1024 rad/s at the wheel, range -32 .. +31.999 rad/s.
 SPEED_FRAC_BITS = 10
 #: Applied PWM duty: 10-bit signed, -1023 .. +1023 (full scale = supply voltage).

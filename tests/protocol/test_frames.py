@@ -57,10 +57,10 @@ def _pecd(hexs: str) -> str:
 
 def test_command_frames_one_line_cases_build_parse_size() -> None:
     cmd_case(R, F.Command(seq=0, torque=0.0, enable=False), _pecd("20 01 00 00 00 00"))
-    cmd_case(R, F.Command(seq=5, torque=1.5), _pecd("20 01 05 01 00 18"))
-    cmd_case(L, F.Command(seq=255, torque=-8.0, brake=True), _pecd("22 01 ff 03 00 80"))
+    cmd_case(R, F.Command(seq=5, torque=1.5), _pecd("20 01 05 01 00 06"))
+    cmd_case(L, F.Command(seq=255, torque=-32.0, brake=True), _pecd("22 01 ff 03 00 80"))
     cmd_case(L, F.Command(seq=1, torque=F.TORQUE.max, clear_fault=True), _pecd("22 01 01 05 ff 7f"))
-    cmd_case(R, F.Command(seq=2, torque=1 / 4096, enable=False), _pecd("20 01 02 00 01 00"))
+    cmd_case(R, F.Command(seq=2, torque=1 / 1024, enable=False), _pecd("20 01 02 00 01 00"))
 
 
 def test_status_frames_one_line_cases_build_parse_size() -> None:
@@ -163,17 +163,17 @@ def test_parse_slave_write_dispatches_on_register() -> None:
 
 
 def test_torque_adapter_documented_scale_and_range() -> None:
-    assert F.TORQUE.lsb == 1 / 4096 and F.TORQUE.min == -8.0 and F.TORQUE.max == 32767 / 4096
+    assert F.TORQUE.lsb == 1 / 1024 and F.TORQUE.min == -32.0 and F.TORQUE.max == 32767 / 1024
 
 
 def test_speed_adapter_documented_scale_and_range() -> None:
     assert F.SPEED.lsb == 1 / 1024 and F.SPEED.min == -32.0
 
 
-@pytest.mark.parametrize("value,raw", [(100.0, 32767), (-100.0, -32768), (8.0, 32767)])
+@pytest.mark.parametrize("value,raw", [(100.0, 32767), (-100.0, -32768), (32.0, 32767)])
 def test_torque_beyond_range_saturates(value: float, raw: int) -> None:
     assert F.TORQUE.to_raw(value) == raw
-    assert F.parse_command_wire(F.build_command(R, F.Command(0, value)))[1].torque == raw / 4096
+    assert F.parse_command_wire(F.build_command(R, F.Command(0, value)))[1].torque == raw / 1024
 
 
 @pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
