@@ -9,7 +9,7 @@ modelled at SFR level), PORTB pull-ups (RBPU raises), interrupt-on-change (RBIF)
 
 from __future__ import annotations
 
-from emulator.pic18.sfr import REG_MASK, SfrFile
+from emulator.pic18.sfr import REG_MASK, ReadHook, SfrFile, WriteHook
 
 PORT_NAMES = ("A", "B", "C", "D")
 
@@ -21,9 +21,15 @@ class Ports:
         self._regs = regs
         self._inputs = dict.fromkeys(PORT_NAMES, 0)
         for p in PORT_NAMES:
-            regs.hook(f"PORT{p}", read=lambda p=p: self.pins(p), write=self._writer(p))
+            regs.hook(f"PORT{p}", read=self._reader(p), write=self._writer(p))
 
-    def _writer(self, p: str):  # type: ignore[no-untyped-def]
+    def _reader(self, p: str) -> ReadHook:
+        def read() -> int:
+            return self.pins(p)
+
+        return read
+
+    def _writer(self, p: str) -> WriteHook:
         lat = self._regs[f"LAT{p}"]
 
         def write(old: int, new: int) -> None:

@@ -157,6 +157,13 @@ class Register:
             return self.raw & self._rmask
         return h()
 
+    def view_get(self, _view: object) -> int:
+        """``read`` as a property getter of the view (one Python call on the hot path)."""
+        h = self.read_hook
+        if h is None:
+            return self.raw & self._rmask
+        return h()
+
     def write(self, value: int) -> None:
         if value & self._chk:  # one test on the hot path: out of range or unimplemented bits
             value = self._refuse(value)
@@ -354,8 +361,7 @@ def _make_view(file: SfrFile) -> Any:
     writers: dict[str, Callable[[int], None]] = {}
     ns: dict[str, Any] = {"__slots__": ()}
     for r in file:
-        rd = r.read
-        ns[r.name] = property(lambda _self, _rd=rd: _rd())
+        ns[r.name] = property(r.view_get)
         ns[r.name + "bits"] = r.bits
         writers[r.name] = r.write
 
