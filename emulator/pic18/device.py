@@ -85,6 +85,9 @@ class PIC18F452:
         self.firmware = firmware
         self.isr_high_count = 0
         self.isr_low_count = 0
+        #: Cycles the CPU was executing (spend and polling waits), for the CPU-load figure;
+        #: idle time between events is not counted. Read and reset by whoever reports load.
+        self.busy_cycles = 0
         self._depth = 0
         self._in_main = False
         self._isr_in_pass = False
@@ -135,6 +138,7 @@ class PIC18F452:
         run at their cycle and lengthen the elapsed time by what they spend."""
         if cycles < 0:
             raise ValueError(f"cycles: {cycles} must be >= 0")
+        self.busy_cycles += cycles
         if self._irq_dirty:
             self._check()
         s = self.sched
@@ -154,6 +158,15 @@ class PIC18F452:
         deadline = NEVER if timeout_cycles is None else s.now + timeout_cycles
         if self._irq_dirty:
             self._check()
+        began, isr_busy = s.now, self.busy_cycles
+        try:
+            return self._poll(predicate, deadline)
+        finally:
+            # The whole wait is busy polling; ISR time inside it was already counted.
+            self.busy_cycles = isr_busy + (s.now - began)
+
+    def _poll(self, predicate: Callable[[], object], deadline: int) -> bool:
+        s = self.sched
         while not predicate():
             nxt = s.next_cycle
             if nxt == NEVER and deadline == NEVER:

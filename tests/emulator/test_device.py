@@ -244,3 +244,15 @@ def test_device_mssp_write_then_read_between_two_devices_over_virtual_bus() -> N
     stretch = LAT + costs.CONTEXT_SAVE_HIGH + 100  # CKP set by the ISR after its cost
     assert master.now == (1 + 3 * 9 + 1 + 3 * 9 + 1) * 100 + 2 * stretch
     assert slave.isr_high_count >= echo.isr_count >= 4
+
+
+def test_device_busy_cycles_counts_spend_and_polling_not_idle() -> None:
+    from emulator.pic18.device import PIC18F452
+
+    mcu = PIC18F452()
+    mcu.run_until(1000)  # idle: no firmware work
+    assert mcu.busy_cycles == 0
+    mcu.spend(250)
+    assert mcu.busy_cycles == 250
+    mcu.wait_until(lambda: False, timeout_cycles=400)
+    assert mcu.busy_cycles == 650
