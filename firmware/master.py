@@ -1,0 +1,344 @@
+"""The master controller firmware: 10 ms Timer0 tick, pots, two servo slaves, the control law.
+
+Why this shape: it is the paper's master PIC18F452 written against the device model's firmware
+interface (``init``/``isr_high``/``isr_low``/``main_loop``, docs/emulator.md). The high-priority
+ISR only reloads Timer0 and raises a flag; ``main_loop`` does the tick's work, as a C firmware
+would. docs/master-firmware.md describes the tick, the fault policy and the trace port.
+
+Each tick: sample AN0, AN1 (and AN2 in ideal-sensor mode); read both slaves' STATUS (one
+transaction each, PEC checked); run the law (``step(adc_counts, speed_raw_r, speed_raw_l)``: it
+decodes the errors, estimates v, omega from the wheel speeds (6), knows omega_r from its curvature
+table and dead-reckoned s_hat); write both COMMANDs (sequence number = tick index mod 256, enable
+set); general-call LATCH. A failed transaction is retried once within the tick; a slave that still
+fails makes the master command zero torque with the output disabled to *both* slaves and raise a
+fault flag, which stays latched (``latch_faults=True``) until :meth:`MasterFirmware.clear_faults`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any, Literal, Protocol
+
+from emulator.errors import ConfigError
+from emulator.pic18 import costs
+from emulator.pic18.timer0 import exact_reload
+from firmware.fixedpoint.types import to_float
+from firmware.master_io import (
+    AdcTimeout,
+    SlaveLink,
+    adc_init,
+    adc_read,
+    i2c_init,
+)
+from firmware.master_record import LAW_FIELDS, LawValues, TickRecord
+from protocol.frames import (
+    COMMAND_WIRE_LEN,
+    LATCH_WIRE_LEN,
+    SEQ_MASK,
+    SPEED,
+    SUPPORTED_BUS_HZ,
+    TORQUE,
+    Command,
+    ProtocolConfig,
+    command_transaction,
+    latch_transaction,
+    status_request,
+)
+
+Controller = Literal["fixed", "float"]
+SensorMode = Literal["ideal", "touch"]
+
+#: The tick: 10 ms = 100 000 instruction cycles at Fosc = 40 MHz.
+TICK_CYCLES = 100_000
+#: Timer0 prescaler 1:4 (T0PS = 0b001) and 25 000 counts per tick.
+T0_PRESCALE = 4
+T0CON_RUN_16BIT_PS4 = 0x80 | 0b001  # TMR0ON, 16-bit, Fosc/4, prescaler assigned, 1:4
+BYTE_BITS = 8
+BYTE_MASK = 0xFF
+#: ISR instructions before the TMR0L write: test TMR0IF, MOVLW/MOVWF TMR0H, MOVLW.
+ISR_CYCLES_BEFORE_RELOAD = costs.BIT_TEST_BRANCH + costs.SFR_WRITE_LITERAL + 1
+#: Cycles from the overflow to the TMR0L write (latency and context save included).
+RELOAD_WRITE_OFFSET = (
+    costs.INTERRUPT_LATENCY + costs.CONTEXT_SAVE_HIGH + ISR_CYCLES_BEFORE_RELOAD
+)
+#: RCON.IPEN, INTCON2.TMR0IP, INTCON GIEH|TMR0IE.
+IPEN = 0x80
+#: AN channels per sensor mode: lateral (AN0), angle (AN1), along-track e1 (AN2, ideal only).
+CHANNELS: dict[str, tuple[int, ...]] = {"ideal": (0, 1, 2), "touch": (0, 1)}
+#: The law always takes AN0..AN2; in touch mode AN2 is not sampled and passed as mid-scale
+#: (the plant's AN2 level in touch mode; the law ignores it).
+ADC_LAW_INPUTS = 3
+ADC_MID = 512
+#: The law's loop over its outputs and the command build: MOVFF of each torque byte and flags.
+COMMAND_BUILD_CYCLES = 4 * costs.MOVFF + costs.SFR_WRITE_LITERAL
+
+RIGHT, LEFT = "right", "left"
+
+
+class MasterLaw(Protocol):
+    """What the firmware needs from a control law (firmware/law_fixed.py FixedLaw/FloatLaw)."""
+
+    def step(self, adc_counts: tuple[int, ...], speed_raw_r: int, speed_raw_l: int) -> Any: ...
+
+
+def law_torques_raw(out: Any) -> tuple[int, int]:
+    """(T1, T2) of a law output as wire TORQUE counts (saturated to the wire's range)."""
+    t1, t2 = out.torques_raw if hasattr(out, "torques_raw") else (out.T1, out.T2)
+    if not (isinstance(t1, int) and isinstance(t2, int)):
+        raise TypeError("law output: T1/T2 must be raw wire torque counts (int)")
+    return _sat_torque(t1), _sat_torque(t2)
+
+
+def _sat_torque(raw: int) -> int:
+    return max(TORQUE.raw_min, min(TORQUE.raw_max, raw))
+
+
+def law_si(out: Any, **extra: float) -> LawValues:
+    """The SI view of a law output for the trace port (``out.si()``, else its attributes)."""
+    si: dict[str, float] = dict(out.si()) if hasattr(out, "si") else {
+        name: getattr(out, name) for name in LAW_FIELDS if hasattr(out, name)
+    }
+    si.update(extra)
+    return LawValues(**{name: float(si[name]) for name in LAW_FIELDS if name in si})
+
+
+def law_s_hat(law: Any) -> float:
+    """The law's dead-reckoned arclength in m before its step (NaN if it does not keep one)."""
+    raw, fmts = getattr(law, "s_hat", None), getattr(law, "f", None)
+    if isinstance(raw, int) and fmts is not None and hasattr(fmts, "s"):
+        return to_float(raw, fmts.s)
+    return float(raw) if isinstance(raw, float) else math.nan
+
+
+def build_law(controller: Controller, params: Mapping[str, Any], sink: Any) -> MasterLaw:
+    """FixedLaw or FloatLaw (firmware/law_fixed.py) from ``params``, charging cycles to ``sink``."""
+    from firmware import law_fixed  # imported late: tests run the firmware with stand-in laws
+
+    cls = {"fixed": law_fixed.FixedLaw, "float": getattr(law_fixed, "FloatLaw", None)}[controller]
+    if cls is None:
+        raise ConfigError(f"controller: {controller!r} law is not available")
+    law: MasterLaw = cls(**{**dict(params), "sink": sink})
+    return law
+
+
+class MasterFirmware:
+    """The master MCU's program. Constructor arguments are its compile-time constants.
+
+    ``law`` (an object with ``step``) wins over ``law_params`` (keywords for FixedLaw/FloatLaw,
+    chosen by ``controller``). ``bus_hz`` sets SSPADD (it must match the bus the rig attaches).
+    """
+
+    def __init__(
+        self,
+        *,
+        right_addr: int = 0x10,
+        left_addr: int = 0x11,
+        controller: Controller = "fixed",
+        sensor: SensorMode = "ideal",
+        law: MasterLaw | None = None,
+        law_params: Mapping[str, Any] | None = None,
+        bus_hz: int = 100_000,
+        latch_faults: bool = True,
+    ) -> None:
+        if controller not in ("fixed", "float"):
+            raise ConfigError(f"controller: {controller!r} is not 'fixed' or 'float'")
+        if sensor not in CHANNELS:
+            raise ConfigError(f"sensor: {sensor!r} is not 'ideal' or 'touch'")
+        if bus_hz not in SUPPORTED_BUS_HZ:
+            raise ConfigError(f"bus_hz: {bus_hz} is not one of {SUPPORTED_BUS_HZ}")
+        try:
+            self.config = ProtocolConfig(right_addr=right_addr, left_addr=left_addr, bus_hz=bus_hz)
+        except ValueError as e:
+            raise ConfigError(str(e)) from None
+        self.controller = controller
+        self.sensor = sensor
+        self.channels = CHANNELS[sensor]
+        self.bus_hz = bus_hz
+        self.latch_faults = latch_faults
+        self._law = law
+        self._law_params = dict(law_params or {})
+        self.preload, self.pad = exact_reload(TICK_CYCLES, T0_PRESCALE, RELOAD_WRITE_OFFSET)
+        self.links = {RIGHT: SlaveLink(RIGHT), LEFT: SlaveLink(LEFT)}
+        self.latch_link = SlaveLink("latch")
+        # run-time state (RAM)
+        self.tick = 0
+        self.faulted = False
+        self.stopped = False
+        self.overruns = 0
+        self._tick_due = False
+        self._tick_start = 0
+        self.last_record: TickRecord | None = None
+        self._records: list[TickRecord] = []
+
+    # -- law ------------------------------------------------------------------------------------
+    @property
+    def law(self) -> MasterLaw:
+        """The law; built by :meth:`init` from ``law_params`` unless one was passed in."""
+        if self._law is None:
+            raise ConfigError("law: not built yet (init has not run) and none was passed in")
+        return self._law
+
+    # -- firmware interface ---------------------------------------------------------------------
+    def init(self, mcu: Any) -> None:
+        """Peripherals, then Timer0 last so the first overflow is exactly one tick after init
+        started; high-priority interrupts on."""
+        t0 = mcu.now
+        if self._law is None:  # built at start: a bad parameter fails now, not at a tick
+            self._law = build_law(self.controller, self._law_params, mcu)
+        r = mcu.sfr
+        adc_init(mcu)
+        i2c_init(mcu, self.bus_hz)
+        r.RCON = r.RCON | IPEN
+        r.INTCON2bits.TMR0IP = 1
+        r.T0CON = T0CON_RUN_16BIT_PS4
+        mcu.spend(costs.BIT_SET + costs.BIT_SET + costs.SFR_WRITE_LITERAL)
+        # TMR0L is written after MOVLW/MOVWF TMR0H and MOVLW (as in the ISR).
+        write_at = mcu.now - t0 + costs.SFR_WRITE_LITERAL + 1
+        preload, pad = exact_reload(TICK_CYCLES, T0_PRESCALE, write_at)
+        mcu.spend(pad)
+        r.TMR0H = preload >> BYTE_BITS
+        mcu.spend(costs.SFR_WRITE_LITERAL + 1)
+        r.TMR0L = preload & BYTE_MASK
+        mcu.spend(1)
+        r.INTCONbits.TMR0IF = 0
+        r.INTCONbits.TMR0IE = 1
+        r.INTCONbits.GIEH = 1
+        mcu.spend(3 * costs.BIT_SET)
+
+    def isr_high(self, mcu: Any) -> None:
+        """Timer0: reload for an exact 100 000-cycle period and flag the tick."""
+        r = mcu.sfr
+        entry = mcu.now
+        if not r.INTCONbits.TMR0IF:
+            mcu.spend(costs.BIT_TEST_BRANCH)
+            return
+        mcu.spend(costs.BIT_TEST_BRANCH + self.pad)
+        r.TMR0H = self.preload >> BYTE_BITS
+        mcu.spend(costs.SFR_WRITE_LITERAL + 1)
+        r.TMR0L = self.preload & BYTE_MASK
+        mcu.spend(1)
+        r.INTCONbits.TMR0IF = 0
+        if self._tick_due:
+            self.overruns += 1  # the previous tick's work has not started yet: one is lost
+        else:
+            self._tick_start = entry
+        self._tick_due = True
+        mcu.spend(costs.BIT_CLEAR + costs.BIT_TEST_BRANCH + costs.BIT_SET)
+
+    def isr_low(self, mcu: Any) -> None:
+        """No low-priority source is enabled."""
+
+    def main_loop(self, mcu: Any) -> None:
+        """One pass of ``while (1)``: do the tick's work when the ISR flagged one."""
+        if not self._tick_due:
+            return
+        self._tick_due = False
+        mcu.spend(costs.BIT_TEST_BRANCH + costs.BIT_CLEAR)
+        self._run_tick(mcu)
+
+    # -- the tick -------------------------------------------------------------------------------
+    def _run_tick(self, mcu: Any) -> None:
+        self.tick += 1
+        seq = self.tick & SEQ_MASK
+        start = self._tick_start
+        fault_adc = False
+        adc: tuple[int, ...] = ()
+        try:
+            adc = tuple(adc_read(mcu, ch) for ch in self.channels)
+        except AdcTimeout:
+            fault_adc = True
+        retries = 0
+        st_r, n = self.links[RIGHT].read_status(mcu, status_request(self.config.right_addr))
+        retries += n
+        st_l, n = self.links[LEFT].read_status(mcu, status_request(self.config.left_addr))
+        retries += n
+        fault_r, fault_l = st_r is None, st_l is None
+
+        law_vals = LawValues()
+        law_ran = False
+        t1 = t2 = 0
+        blocked = self.stopped or (self.latch_faults and self.faulted)
+        if not (fault_r or fault_l or fault_adc or blocked):
+            assert st_r is not None and st_l is not None
+            s_hat = law_s_hat(self.law)
+            counts = adc + (ADC_MID,) * (ADC_LAW_INPUTS - len(adc))
+            out = self.law.step(counts, SPEED.to_raw(st_r.speed), SPEED.to_raw(st_l.speed))
+            t1, t2 = law_torques_raw(out)
+            law_vals = law_si(out, s_hat=s_hat)
+            law_ran = True
+
+        enable = law_ran
+        if enable:
+            mcu.spend(COMMAND_BUILD_CYCLES)
+            ok_r, n = self._command(mcu, RIGHT, seq, t1, enable=True)
+            retries += n
+            ok_l, n = self._command(mcu, LEFT, seq, t2, enable=True)
+            retries += n
+            fault_r |= not ok_r
+            fault_l |= not ok_l
+            if not (ok_r and ok_l):
+                enable, t1, t2 = False, 0, 0
+                retries += self._zero_both(mcu, seq)
+        else:
+            t1 = t2 = 0
+            retries += self._zero_both(mcu, seq)
+        latch_ok, n = self.latch_link.write(mcu, latch_transaction(seq), LATCH_WIRE_LEN)
+        retries += n
+        if fault_r or fault_l or fault_adc:
+            self.faulted = True
+
+        end = mcu.now
+        rec = TickRecord(
+            tick=self.tick, seq=seq, start_cycle=start, end_cycle=end, adc=adc, law=law_vals,
+            law_ran=law_ran, T1_raw=t1, T2_raw=t2, enable=enable, status_right=st_r,
+            status_left=st_l, fault_right=fault_r, fault_left=fault_l,
+            fault_latch=not latch_ok, fault_adc=fault_adc, faulted=self.faulted,
+            retries=retries, overruns=self.overruns,
+        )
+        self.last_record = rec
+        self._records.append(rec)
+
+    def _command(
+        self, mcu: Any, side: str, seq: int, raw: int, *, enable: bool
+    ) -> tuple[bool, int]:
+        addr = self.config.right_addr if side == RIGHT else self.config.left_addr
+        cmd = Command(seq=seq, torque=TORQUE.from_raw(raw), enable=enable)
+        return self.links[side].write(mcu, command_transaction(addr, cmd), COMMAND_WIRE_LEN)
+
+    def _zero_both(self, mcu: Any, seq: int) -> int:
+        """Zero torque, output disabled, to both slaves (each retried once); returns retries."""
+        _, n_r = self._command(mcu, RIGHT, seq, 0, enable=False)
+        _, n_l = self._command(mcu, LEFT, seq, 0, enable=False)
+        return n_r + n_l
+
+    # -- rig-facing entry points ----------------------------------------------------------------
+    def safe_stop(self, mcu: Any) -> bool:
+        """Ctrl-C: zero torque, output disabled, to both slaves and latch; later ticks keep
+        commanding zero. Returns True when both commands and the latch were acknowledged."""
+        self.stopped = True
+        seq = (self.tick + 1) & SEQ_MASK
+        ok_r, _ = self._command(mcu, RIGHT, seq, 0, enable=False)
+        ok_l, _ = self._command(mcu, LEFT, seq, 0, enable=False)
+        ok_latch, _ = self.latch_link.write(mcu, latch_transaction(seq), LATCH_WIRE_LEN)
+        return ok_r and ok_l and ok_latch
+
+    def clear_faults(self) -> None:
+        """Leave the latched fault state (an operator's reset); counters are kept."""
+        self.faulted = False
+
+    def take_records(self) -> list[TickRecord]:
+        """The tick records since the last call (the trace port's buffer), oldest first."""
+        out, self._records = self._records, []
+        return out
+
+    def stats(self) -> dict[str, Any]:
+        """Counters for summary.json: per slave, the latch, ticks and overruns."""
+        return {
+            "ticks": self.tick,
+            "overruns": self.overruns,
+            "faulted": self.faulted,
+            "right": self.links[RIGHT].stats.as_dict(),
+            "left": self.links[LEFT].stats.as_dict(),
+            "latch": self.latch_link.stats.as_dict(),
+        }
