@@ -51,6 +51,7 @@ SensorMode = Literal["ideal", "touch"]
 
 #: The tick: 10 ms = 100 000 instruction cycles at Fosc = 40 MHz.
 TICK_CYCLES = 100_000
+FOSC_PER_FCY = 4
 #: Timer0 prescaler 1:4 (T0PS = 0b001) and 25 000 counts per tick.
 T0_PRESCALE = 4
 T0CON_RUN_16BIT_PS4 = 0x80 | 0b001  # TMR0ON, 16-bit, Fosc/4, prescaler assigned, 1:4
@@ -95,10 +96,15 @@ def _sat_torque(raw: int) -> int:
 
 
 def law_si(out: Any, **extra: float) -> LawValues:
-    """The SI view of a law output for the trace port (``out.si()``, else its attributes)."""
-    si: dict[str, float] = dict(out.si()) if hasattr(out, "si") else {
-        name: getattr(out, name) for name in LAW_FIELDS if hasattr(out, name)
-    }
+    """The SI view of a law output for the trace port: FixedOutput's ``si()``, or the fields of
+    FloatOutput's ``inputs`` and ``control`` (float law), or the output's own attributes."""
+    si: dict[str, float] = {}
+    if hasattr(out, "si"):
+        si.update(out.si())
+    else:
+        for part in (getattr(out, "inputs", None), getattr(out, "control", None), out):
+            if part is not None:
+                si.update({n: getattr(part, n) for n in LAW_FIELDS if hasattr(part, n)})
     si.update(extra)
     return LawValues(**{name: float(si[name]) for name in LAW_FIELDS if name in si})
 
@@ -112,12 +118,13 @@ def law_s_hat(law: Any) -> float:
 
 
 def build_law(controller: Controller, params: Mapping[str, Any], sink: Any) -> MasterLaw:
-    """FixedLaw or FloatLaw (firmware/law_fixed.py) from ``params``, charging cycles to ``sink``."""
-    from firmware import law_fixed  # imported late: tests run the firmware with stand-in laws
-
-    cls = {"fixed": law_fixed.FixedLaw, "float": getattr(law_fixed, "FloatLaw", None)}[controller]
-    if cls is None:
-        raise ConfigError(f"controller: {controller!r} law is not available")
+    """FixedLaw (firmware/law_fixed.py) or FloatLaw (firmware/law_float.py) from ``params``,
+    charging its cycles to ``sink`` (the master MCU)."""
+    # Imported late: the firmware runs with stand-in laws in tests, without hostplant.
+    if controller == "fixed":
+        from firmware.law_fixed import FixedLaw as cls
+    else:
+        from firmware.law_float import FloatLaw as cls  # type: ignore[assignment]
     law: MasterLaw = cls(**{**dict(params), "sink": sink})
     return law
 
@@ -140,6 +147,7 @@ class MasterFirmware:
         law_params: Mapping[str, Any] | None = None,
         bus_hz: int = 100_000,
         latch_faults: bool = True,
+        tick_cycles: int = TICK_CYCLES,
     ) -> None:
         if controller not in ("fixed", "float"):
             raise ConfigError(f"controller: {controller!r} is not 'fixed' or 'float'")
@@ -158,7 +166,13 @@ class MasterFirmware:
         self.latch_faults = latch_faults
         self._law = law
         self._law_params = dict(law_params or {})
-        self.preload, self.pad = exact_reload(TICK_CYCLES, T0_PRESCALE, RELOAD_WRITE_OFFSET)
+        try:
+            self.preload, self.pad = exact_reload(tick_cycles, T0_PRESCALE, RELOAD_WRITE_OFFSET)
+        except ValueError:
+            raise ConfigError(
+                f"tick: {tick_cycles} cycles is not reachable with 16-bit Timer0 at 1:4"
+            ) from None
+        self.tick_cycles = tick_cycles
         self.links = {RIGHT: SlaveLink(RIGHT), LEFT: SlaveLink(LEFT)}
         self.latch_link = SlaveLink("latch")
         # run-time state (RAM)
@@ -170,6 +184,28 @@ class MasterFirmware:
         self._tick_start = 0
         self.last_record: TickRecord | None = None
         self._records: list[TickRecord] = []
+
+    @classmethod
+    def from_config(cls, cfg: Any) -> MasterFirmware:
+        """Build from an ``emulator.config.RigConfig``: addresses, bus rate, controller, sensor
+        mode, tick and the law's parameters (gains, robot, sensor scales, seam, v_r)."""
+        from hostplant.seam import Seam  # the law's curvature table comes from the seam spec
+
+        sensor = cfg.run.sensor or "ideal"
+        fcy = cfg.mcu.fosc_hz // FOSC_PER_FCY
+        return cls(
+            right_addr=cfg.bus.addr_right,
+            left_addr=cfg.bus.addr_left,
+            controller=cfg.rig.controller,
+            sensor=sensor,
+            law_params={
+                "gains": cfg.controller, "robot": cfg.robot, "sensor_params": cfg.sensor,
+                "sensor": sensor, "seam": Seam(cfg.seam), "v_r": cfg.run.v_r,
+                "dt": cfg.run.tick,
+            },
+            bus_hz=cfg.bus.hz,
+            tick_cycles=round(cfg.run.tick * fcy),
+        )
 
     # -- law ------------------------------------------------------------------------------------
     @property
@@ -195,7 +231,7 @@ class MasterFirmware:
         mcu.spend(costs.BIT_SET + costs.BIT_SET + costs.SFR_WRITE_LITERAL)
         # TMR0L is written after MOVLW/MOVWF TMR0H and MOVLW (as in the ISR).
         write_at = mcu.now - t0 + costs.SFR_WRITE_LITERAL + 1
-        preload, pad = exact_reload(TICK_CYCLES, T0_PRESCALE, write_at)
+        preload, pad = exact_reload(self.tick_cycles, T0_PRESCALE, write_at)
         mcu.spend(pad)
         r.TMR0H = preload >> BYTE_BITS
         mcu.spend(costs.SFR_WRITE_LITERAL + 1)
@@ -322,6 +358,13 @@ class MasterFirmware:
         ok_l, _ = self._command(mcu, LEFT, seq, 0, enable=False)
         ok_latch, _ = self.latch_link.write(mcu, latch_transaction(seq), LATCH_WIRE_LEN)
         return ok_r and ok_l and ok_latch
+
+    def counters(self) -> dict[str, int]:
+        """:meth:`stats` flattened to ints (``right_nacks``, ``latch_faults``, ``ticks``...)."""
+        out = {"ticks": self.tick, "overruns": self.overruns, "faulted": int(self.faulted)}
+        for name, link in (*self.links.items(), ("latch", self.latch_link)):
+            out.update({f"{name}_{k}": v for k, v in link.stats.as_dict().items()})
+        return out
 
     def clear_faults(self) -> None:
         """Leave the latched fault state (an operator's reset); counters are kept."""
