@@ -80,7 +80,9 @@ RIGHT, LEFT = "right", "left"
 class MasterLaw(Protocol):
     """What the firmware needs from a control law (firmware/law_fixed.py FixedLaw/FloatLaw)."""
 
-    def step(self, adc_counts: tuple[int, ...], speed_raw_r: int, speed_raw_l: int) -> Any: ...
+    def step(
+        self, adc_counts: tuple[int, int, int], speed_raw_r: int, speed_raw_l: int
+    ) -> Any: ...
 
 
 def law_torques_raw(out: Any) -> tuple[int, int]:
@@ -191,7 +193,7 @@ class MasterFirmware:
         mode, tick and the law's parameters (gains, robot, sensor scales, seam, v_r)."""
         from hostplant.seam import Seam  # the law's curvature table comes from the seam spec
 
-        sensor = cfg.run.sensor or "ideal"
+        sensor: SensorMode = cfg.run.sensor or "ideal"
         fcy = cfg.mcu.fosc_hz // FOSC_PER_FCY
         return cls(
             right_addr=cfg.bus.addr_right,
@@ -298,8 +300,9 @@ class MasterFirmware:
         if not (fault_r or fault_l or fault_adc or blocked):
             assert st_r is not None and st_l is not None
             s_hat = law_s_hat(self.law)
-            counts = adc + (ADC_MID,) * (ADC_LAW_INPUTS - len(adc))
-            out = self.law.step(counts, SPEED.to_raw(st_r.speed), SPEED.to_raw(st_l.speed))
+            an = adc + (ADC_MID,) * (ADC_LAW_INPUTS - len(adc))
+            speeds = SPEED.to_raw(st_r.speed), SPEED.to_raw(st_l.speed)
+            out = self.law.step((an[0], an[1], an[2]), *speeds)
             t1, t2 = law_torques_raw(out)
             law_vals = law_si(out, s_hat=s_hat)
             law_ran = True
