@@ -223,7 +223,11 @@ class MasterFirmware:
         started; high-priority interrupts on."""
         t0 = mcu.now
         if self._law is None:  # built at start: a bad parameter fails now, not at a tick
-            self._law = build_law(self.controller, self._law_params, mcu)
+            params = {"sensor": self.sensor, **self._law_params}
+            if params["sensor"] != self.sensor:
+                raise ConfigError(f"law_params.sensor: {params['sensor']!r} differs from the "
+                                  f"firmware's sensor mode {self.sensor!r}")
+            self._law = build_law(self.controller, params, mcu)
         r = mcu.sfr
         adc_init(mcu)
         i2c_init(mcu, self.bus_hz)

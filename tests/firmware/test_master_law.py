@@ -22,7 +22,7 @@ TICKS = 4
 def _fw_rig(controller: str, sensor: str = "ideal"):  # type: ignore[no-untyped-def]
     rig = make_rig(sensor=sensor, adc=ADC, speeds=SPEEDS)
     fw = MasterFirmware(controller=controller, sensor=sensor,  # type: ignore[arg-type]
-                        law_params={"gains": ControllerGains(), "sensor": sensor})
+                        law_params={"gains": ControllerGains()})
     rig.master.load(fw)
     rig.fw = fw
     return rig
@@ -77,3 +77,12 @@ def test_master_from_config_builds_default_rig_firmware() -> None:
                                                                      TICK_CYCLES)
     assert fw.config.right_addr == 0x10 and fw.config.left_addr == 0x11
     assert set(fw.counters()) >= {"ticks", "right_nacks", "left_pec_errors", "latch_faults"}
+
+
+def test_master_law_params_with_other_sensor_mode_is_refused_at_init() -> None:
+    from emulator.errors import ConfigError
+    from emulator.pic18.device import PIC18F452
+
+    fw = MasterFirmware(sensor="touch", law_params={"gains": ControllerGains(), "sensor": "ideal"})
+    with pytest.raises(ConfigError, match="sensor"):
+        PIC18F452(fw).start()
