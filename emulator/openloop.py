@@ -244,6 +244,66 @@ def compare(
     return cmp.report()
 
 
+# -- error bounds ------------------------------------------------------------------------------
+
+
+def error_bounds(fixed: FixedLaw, report: CompareReport) -> dict[str, float]:
+    """First-order bound of |fixed - float| per output (SI), from the 16-bit sine's error.
+
+    Sources (docs/fixed-point.md "Open-loop error bounds"): ds = the sin/cos routine's bound for
+    a Q2.13 radian input plus half an e3 LSB (input rounding); de = half an e LSB (+ r_s*ds in
+    touch mode, where e1, e2 come from sin/cos). They propagate through the law's linear terms;
+    rate-dependent terms use the largest |w~|, |omega_d|, |v~|, |alpha| the sequence produced
+    (``report`` peaks), and every rounding adds one LSB of its result. The 32-bit constants'
+    errors (< 2**-31 relative) are below every term and left out.
+    """
+    from firmware.fixedpoint.trig import sin_rad_error_bound
+
+    g, f = fixed.gains, fixed.f
+    l, v_r = fixed.l_const.value, fixed.v_r.value
+    k2vr = fixed.k2vr.value
+    corrected = 1.0 if fixed.corrected else 0.0
+    ds = sin_rad_error_bound(f.e3) + float(f.e3.lsb) / 2
+    de = float(f.e.lsb) / 2 + (fixed.r_s.value * ds if fixed.sensor == "touch" else 0.0)
+    dv_in, dw_in = float(f.vel.lsb) / 2, float(f.rate.lsb) / 2
+    pk = {name: st.peak for name, st in report.errors.items()}
+    w_max = pk["omega_tilde"] + pk["omega_d"]  # |omega| <= |w~| + |omega_d|
+    e3dot_max = w_max + pk["omega_d"]
+    r_vel, r_rate, r_acc = (3 * float(q.lsb) for q in (f.vel, f.rate, f.acc))
+    d_omega_d = g.k3 * ds + k2vr * de + r_rate
+    d_v_d = v_r * ds + g.k1 * de + corrected * l * d_omega_d + r_vel
+    d_e1dot = dv_in + de * w_max + (l + 0.2) * dw_in + v_r * ds + r_vel
+    d_e2dot = de * w_max + 0.2 * dw_in + v_r * ds + r_vel
+    d_wdd = k2vr * d_e2dot + g.k3 * (ds * e3dot_max + dw_in) + r_acc
+    d_vdd = v_r * ds * e3dot_max + g.k1 * d_e1dot + corrected * l * d_wdd + r_acc
+    d_a1 = g.c1 * (d_v_d + dv_in) + de + d_vdd + 3 * float(f.alpha.lsb)
+    d_a2 = g.c2 * (d_omega_d + dw_in) + ds / g.k2 + corrected * l * de + d_wdd + \
+        4 * float(f.alpha.lsb)
+    d_u1 = g.beta_max * d_a1 + float(f.u.lsb)
+    d_u2 = g.beta_max * d_a2 + float(f.u.lsb)
+    d_T = (d_u1 + d_u2) / 2 + float(f.T.lsb) / 2 + float(f.u.lsb)
+    gdt1, gdt2 = fixed.gdt1.value, fixed.gdt2.value
+    d_b1 = gdt1 * (pk["v_tilde"] * d_a1 + pk["alpha1"] * (d_v_d + dv_in)) + 3 * float(f.beta.lsb)
+    d_b2 = gdt2 * (pk["omega_tilde"] * d_a2 + pk["alpha2"] * (d_omega_d + dw_in)) + \
+        3 * float(f.beta.lsb)
+    return {
+        "v_d": d_v_d, "omega_d": d_omega_d, "v_d_dot": d_vdd, "omega_d_dot": d_wdd,
+        "v_tilde": d_v_d + dv_in, "omega_tilde": d_omega_d + dw_in,
+        "alpha1": d_a1, "alpha2": d_a2, "u1": d_u1, "u2": d_u2, "T1": d_T, "T2": d_T,
+        "beta1_next": d_b1, "beta2_next": d_b2,
+    }
+
+
+def bounds_table(report: CompareReport, bounds: Mapping[str, float]) -> str:
+    """Markdown: measured max error against the bound, per output."""
+    lines = ["| output | max \\|error\\| | bound | bound (LSB) | ratio |", "|---|---|---|---|---|"]
+    for name, st in report.errors.items():
+        b = bounds[name]
+        ratio = st.max_abs / b if b else float("nan")
+        lines.append(f"| {name} | {st.max_abs:.3g} | {b:.3g} | {b / st.lsb:.3g} | {ratio:.2f} |")
+    return "\n".join(lines)
+
+
 # -- input sequences -------------------------------------------------------------------------
 
 
