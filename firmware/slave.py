@@ -1,0 +1,296 @@
+"""Servo-slave firmware for one wheel's PIC18F452: I2C slave, encoder, speed, torque -> PWM.
+
+Written like the C it stands for: integer only, peripherals touched only through ``mcu.sfr``,
+every instruction's cycles charged with ``mcu.spend`` or the fixed-point Alu (sink = the MCU).
+The board (docs/slave-firmware.md):
+
+- Fosc 40 MHz (Fcy 10 MHz); MSSP in 7-bit I2C slave mode with START/STOP interrupts
+  (SSPM = 1110) at the address given to the constructor (the ``#define``), GCEN = 1 for LATCH;
+- Timer3 on Fcy/8, reloaded in the high-priority ISR so the tick is exactly 100 000 cycles;
+- an LS7083 x4 clock converter: UP -> T0CKI (Timer0, 16-bit counter), DOWN -> T13CKI (Timer1,
+  16-bit counter); position = up - down, extended to 32 bits each tick;
+- CCP1 PWM on RC2, PR2 = 255, Timer2 1:1 (39.06 kHz, 10-bit duty), H-bridge direction on RD0
+  (1 = reverse) and brake on RD1 (1 = winding shorted).
+
+Interrupts: IPEN = 1; Timer3 is the only high-priority source (exact reload, snapshot of the
+counters), the MSSP is low priority (firmware/slave_smbus.py). The main loop does the tick's
+arithmetic and every PWM write, so only one context ever drives the output.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from emulator.errors import ConfigError
+from emulator.pic18 import costs
+from firmware.fixedpoint import SAT, WRAP, Alu
+from firmware.slave_law import (
+    COUNT_Q,
+    DUTY_Q,
+    POSITION_Q,
+    PWM_PR2,
+    ServoConstants,
+    torque_duty,
+    wheel_speed,
+)
+from firmware.slave_ram import BYTE_BITS, CMD_BRAKE, CMD_ENABLE, SlaveRam
+from firmware.slave_smbus import SmbusSlave
+from hostplant.params import EncoderParams, MotorParams
+from protocol.frames import SPEED, USER_ADDR_MAX, USER_ADDR_MIN, Status
+
+if TYPE_CHECKING:
+    from emulator.pic18.device import PIC18F452
+
+FOSC_HZ = 40_000_000
+FCY_HZ = FOSC_HZ // 4
+TICK_CYCLES = 100_000
+TMR3_PRESCALE = 8
+TICK_COUNTS = TICK_CYCLES // TMR3_PRESCALE
+TIMER16_TOP = 1 << 16
+BYTE_MASK = (1 << BYTE_BITS) - 1
+#: Output off and the WATCHDOG flag when more than this many ticks (50 ms) pass without a LATCH
+#: that applies a command; i.e. it trips 50..60 ms after the last good LATCH.
+WATCHDOG_TICKS = 5
+DIR_PIN = 0  #: RD0: H-bridge direction, 1 = reverse (negative duty)
+BRAKE_PIN = 1  #: RD1: H-bridge brake, 1 = both low-side switches on (winding shorted)
+_PWM_LSB_BITS = 2  #: CCP1CON<5:4> hold the two low bits of the 10-bit duty
+_PWM_LSB_MASK = (1 << _PWM_LSB_BITS) - 1
+_DC1B_SHIFT = 4
+
+# SFR values written by init (DS39564 register descriptions)
+T0CON_UP_COUNTER = 0xB8  #: TMR0ON, 16-bit, T0CS = T0CKI, T0SE, PSA (no prescaler)
+T1CON_DOWN_COUNTER = 0x83  #: RD16, T1CKPS 1:1, TMR1CS = T13CKI, TMR1ON
+T3CON_TICK = 0xB0  #: RD16, T3CKPS 1:8, internal clock (TMR3ON added to start)
+T3CON_TMR3ON = 0x01
+T2CON_PWM = 0x04  #: TMR2ON, prescale 1:1, postscale 1:1
+CCP1CON_PWM = 0x0C  #: CCP1M = 11xx: PWM
+TRISC_SLAVE = 0xFB  #: RC2/CCP1 output; RC0/T13CKI, RC3/SCL, RC4/SDA inputs
+TRISD_SLAVE = 0xFC  #: RD0 (direction), RD1 (brake) outputs
+SSPSTAT_SMP = 0x80  #: slew-rate control off (100 kHz)
+SSPCON2_GCEN = 0x80  #: general-call address enabled (LATCH)
+SSPCON1_SLAVE_SP = 0x3E  #: SSPEN, CKP, SSPM = 1110 (7-bit slave, START/STOP interrupts)
+INTCON_GIEH_GIEL = 0xC0
+
+# Timer3 reload: the ISR writes TMR3L a fixed number of cycles after the overflow (latency +
+# the TMR3H write + the TMR3L write, padded with NOPs to a whole prescaler period), and the write
+# clears the prescaler; reloading with the counts already elapsed keeps the period exact.
+_RELOAD_WRITE_OFFSET = (costs.INTERRUPT_LATENCY + costs.CONTEXT_SAVE_HIGH
+                        + 2 * costs.SFR_WRITE_LITERAL)
+RELOAD_PAD = (-_RELOAD_WRITE_OFFSET) % TMR3_PRESCALE
+TMR3_START = TIMER16_TOP - TICK_COUNTS
+TMR3_RELOAD = TMR3_START + (_RELOAD_WRITE_OFFSET + RELOAD_PAD) // TMR3_PRESCALE
+
+#: BRA back to the top of ``while (1)``.
+LOOP_BRANCH = 2
+#: MOVF + RRNCF x2 + ANDLW + MOVWF: CCPR1L = mag >> 2.
+_DUTY_HIGH_CYCLES = 5
+#: MOVF + ANDLW + SWAPF + IORLW + MOVWF: CCP1CON = PWM | (mag & 3) << 4.
+_DUTY_LOW_CYCLES = 5
+#: BTFSC + BSF/BCF: copy one bit to a port latch.
+_PIN_COPY_CYCLES = 3
+
+
+class SlaveFirmware:
+    """One servo slave; ``addr`` is its 7-bit I2C address (0x10 right, 0x11 left)."""
+
+    def __init__(self, addr: int, *, motor: MotorParams | None = None,
+                 encoder: EncoderParams | None = None) -> None:
+        if not isinstance(addr, int) or not USER_ADDR_MIN <= addr <= USER_ADDR_MAX:
+            raise ValueError(f"addr: {addr!r} is not a non-reserved 7-bit address (0x08..0x77)")
+        self.addr = addr
+        self.motor = motor if motor is not None else MotorParams()
+        self.encoder = encoder if encoder is not None else EncoderParams()
+        self.consts = ServoConstants.compile(self.motor, self.encoder, TICK_CYCLES / FCY_HZ)
+        self.ram = SlaveRam()
+        self.smbus = SmbusSlave(self.ram)
+        self._alu: Alu | None = None
+
+    # -- firmware interface ------------------------------------------------------------------
+    def init(self, mcu: PIC18F452) -> None:
+        """Power-on configuration: ports, counters, PWM, tick timer, MSSP, interrupts."""
+        if mcu.fosc_hz != FOSC_HZ:
+            raise ConfigError(f"fosc_hz: the slave firmware is built for {FOSC_HZ} Hz, "
+                              f"the device runs at {mcu.fosc_hz} Hz")
+        self._alu = Alu(mcu)
+        r = mcu.sfr
+        for name, value in (
+            ("LATD", 0), ("TRISD", TRISD_SLAVE),
+            ("T0CON", T0CON_UP_COUNTER), ("T1CON", T1CON_DOWN_COUNTER),
+            ("PR2", PWM_PR2), ("CCPR1L", 0), ("CCP1CON", CCP1CON_PWM),
+            ("TRISC", TRISC_SLAVE), ("T2CON", T2CON_PWM),
+            ("T3CON", T3CON_TICK), ("TMR3H", TMR3_START >> BYTE_BITS),
+            ("TMR3L", TMR3_START & BYTE_MASK),
+            ("SSPADD", self.addr << 1), ("SSPSTAT", SSPSTAT_SMP), ("SSPCON2", SSPCON2_GCEN),
+            ("SSPCON1", SSPCON1_SLAVE_SP),
+        ):
+            mcu.spend(costs.SFR_WRITE_LITERAL)
+            setattr(r, name, value)
+        ram = self.ram
+        ram.last_up = _read16(r, "TMR0")
+        ram.last_down = _read16(r, "TMR1")
+        mcu.spend(4 * costs.MOVFF)
+        mcu.spend(4 * costs.BIT_SET)
+        r.RCONbits.IPEN = 1
+        r.IPR1bits.SSPIP = 0
+        r.PIE1bits.SSPIE = 1
+        r.PIE2bits.TMR3IE = 1
+        mcu.spend(costs.SFR_WRITE_LITERAL)
+        r.T3CON = T3CON_TICK | T3CON_TMR3ON  # the first tick is TICK_CYCLES from here
+        mcu.spend(costs.SFR_WRITE_LITERAL)
+        r.INTCON = INTCON_GIEH_GIEL
+
+    def isr_high(self, mcu: PIC18F452) -> None:
+        """Timer3 tick (the only high-priority source, so no flag test: the reload must land
+        at a fixed cycle). Reload, then snapshot both encoder counters at the tick instant."""
+        r = mcu.sfr
+        ram = self.ram
+        mcu.spend(costs.SFR_WRITE_LITERAL)
+        r.TMR3H = TMR3_RELOAD >> BYTE_BITS
+        mcu.spend(RELOAD_PAD + costs.SFR_WRITE_LITERAL)
+        r.TMR3L = TMR3_RELOAD & BYTE_MASK
+        mcu.spend(costs.BIT_CLEAR)
+        r.PIR2bits.TMR3IF = 0
+        ram.tick_up = _read16(r, "TMR0")
+        ram.tick_down = _read16(r, "TMR1")
+        mcu.spend(4 * costs.MOVFF + costs.BIT_SET)
+        ram.tick_pending = 1
+
+    def isr_low(self, mcu: PIC18F452) -> None:
+        """MSSP: one SSPIF per byte, START and STOP (firmware/slave_smbus.py)."""
+        r = mcu.sfr
+        mcu.spend(costs.BIT_TEST_BRANCH)
+        if not r.PIR1bits.SSPIF:
+            return
+        mcu.spend(costs.BIT_CLEAR)
+        r.PIR1bits.SSPIF = 0
+        self.smbus.service(mcu)
+
+    def main_loop(self, mcu: PIC18F452) -> None:
+        """One pass of ``while (1)``: apply a new LATCH, then the tick's work."""
+        ram = self.ram
+        mcu.spend(costs.BIT_TEST_BRANCH)
+        if ram.latched:
+            ram.latched = 0
+            ram.wd_ticks = 0
+            ram.wd_armed = 1
+            mcu.spend(costs.BIT_CLEAR + 1 + costs.BIT_SET)  # BCF; CLRF; BSF
+            self._update_output(mcu)
+        mcu.spend(costs.BIT_TEST_BRANCH)
+        if ram.tick_pending:
+            ram.tick_pending = 0
+            mcu.spend(costs.BIT_CLEAR)
+            self._tick(mcu)
+        mcu.spend(LOOP_BRANCH)
+
+    # -- main-loop work ------------------------------------------------------------------------
+    def _alu_of(self) -> Alu:
+        if self._alu is None:
+            raise RuntimeError("SlaveFirmware: init has not run")
+        return self._alu
+
+    def _tick(self, mcu: PIC18F452) -> None:
+        """Encoder position and speed, watchdog, then the output for the new speed."""
+        alu = self._alu_of()
+        ram = self.ram
+        up, down = ram.tick_up, ram.tick_down
+        mcu.spend(4 * costs.MOVFF)
+        du = alu.sub(up, ram.last_up, COUNT_Q, mode=WRAP)
+        dd = alu.sub(down, ram.last_down, COUNT_Q, mode=WRAP)
+        ram.last_up, ram.last_down = up, down
+        mcu.spend(4 * costs.MOVFF)
+        delta = alu.sub(du, dd, COUNT_Q, mode=SAT)
+        wide = alu.convert(delta, COUNT_Q, POSITION_Q, mode=WRAP)
+        position = alu.add(ram.position, wide, POSITION_Q, mode=WRAP)
+        speed = wheel_speed(alu, delta, self.consts)
+        _mask_low(mcu)
+        ram.position = position
+        ram.speed = speed
+        mcu.spend(6 * costs.MOVFF)
+        _unmask_low(mcu)
+        ram.ticks += 1
+        mcu.spend(1 + costs.BIT_TEST_BRANCH)  # INCF ticks; if (wd_armed)
+        if ram.wd_armed:
+            mcu.spend(2 * costs.BIT_TEST_BRANCH + 1)  # if (wd_ticks <= N) wd_ticks++
+            if ram.wd_ticks <= WATCHDOG_TICKS:
+                ram.wd_ticks += 1
+            if ram.wd_ticks > WATCHDOG_TICKS:
+                ram.f_watchdog = 1
+                mcu.spend(costs.BIT_SET)
+        self._update_output(mcu)
+
+    def _update_output(self, mcu: PIC18F452) -> None:
+        """Duty from the active command and the last speed; the only writer of the PWM."""
+        ram = self.ram
+        _mask_low(mcu)
+        flags, torque = ram.act_flags, ram.act_torque
+        mcu.spend(3 * costs.MOVFF)
+        _unmask_low(mcu)
+        mcu.spend(3 * costs.BIT_TEST_BRANCH)
+        brake = 1 if flags & CMD_BRAKE or ram.f_watchdog else 0
+        on = 1 if flags & CMD_ENABLE and not brake else 0
+        if on:
+            duty, sat = torque_duty(self._alu_of(), torque, ram.speed, self.consts)
+        else:
+            duty, sat = 0, False
+            mcu.spend(2)  # CLRF duty (2 bytes)
+        self._write_pwm(mcu, duty, brake)
+        _mask_low(mcu)
+        ram.duty = duty
+        ram.out_enabled = on
+        ram.out_brake = brake
+        ram.out_saturated = int(sat)
+        mcu.spend(2 * costs.MOVFF + 3 * _PIN_COPY_CYCLES)
+        _unmask_low(mcu)
+
+    def _write_pwm(self, mcu: PIC18F452, duty: int, brake: int) -> None:
+        """Direction pin, 10-bit magnitude into CCPR1L:CCP1CON<5:4>, brake pin."""
+        r = mcu.sfr
+        mag = self._alu_of().neg(duty, DUTY_Q, mode=SAT) if duty < 0 else duty
+        mcu.spend(costs.BIT_TEST_BRANCH + _PIN_COPY_CYCLES)
+        r.LATDbits.LATD0 = 1 if duty < 0 else 0
+        mcu.spend(_DUTY_HIGH_CYCLES)
+        r.CCPR1L = mag >> _PWM_LSB_BITS
+        mcu.spend(_DUTY_LOW_CYCLES)
+        r.CCP1CON = CCP1CON_PWM | (mag & _PWM_LSB_MASK) << _DC1B_SHIFT
+        mcu.spend(_PIN_COPY_CYCLES)
+        r.LATDbits.LATD1 = brake
+
+    # -- observation (rig logging and tests; not firmware) --------------------------------------
+    def status(self) -> Status:
+        """What a STATUS read would report now (read from RAM; costs no cycles)."""
+        ram = self.ram
+        return Status(
+            seq=ram.act_seq, encoder=ram.position, speed=SPEED.from_raw(ram.speed),
+            duty=ram.duty, enabled=bool(ram.out_enabled), brake=bool(ram.out_brake),
+            watchdog=bool(ram.f_watchdog), pec_error=bool(ram.f_pec),
+            overflow=bool(ram.f_overflow), saturated=bool(ram.out_saturated),
+        )
+
+
+def _read16(r: object, timer: str) -> int:
+    """Low byte first: reading TMRxL latches the high byte into TMRxH (RD16 / Timer0 16-bit)."""
+    low = getattr(r, f"{timer}L")
+    high = getattr(r, f"{timer}H")
+    return int(low | high << BYTE_BITS)
+
+
+def _mask_low(mcu: PIC18F452) -> None:
+    """Start of a critical section against the MSSP ISR (BCF INTCON, GIEL)."""
+    mcu.sfr.INTCONbits.GIEL = 0
+    mcu.spend(costs.BIT_CLEAR)
+
+
+def _unmask_low(mcu: PIC18F452) -> None:
+    """End of the critical section (BSF INTCON, GIEL); a pending SSPIF is taken here."""
+    mcu.sfr.INTCONbits.GIEL = 1
+    mcu.spend(costs.BIT_SET)
+
+
+def board_duty(mcu: PIC18F452) -> float:
+    """Signed duty in [-1, 1] of the supply that this board's H-bridge applies to its motor,
+    read from pins and SFRs only: CCP1's duty fraction, negated when RD0 (direction) is high;
+    0.0 while RD1 (brake) shorts the winding."""
+    if mcu.ports.output("D", BRAKE_PIN) == 1:
+        return 0.0
+    fraction = mcu.ccp1.duty_fraction()
+    return -fraction if mcu.ports.output("D", DIR_PIN) == 1 else fraction

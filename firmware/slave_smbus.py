@@ -1,0 +1,348 @@
+"""The servo slave's MSSP interrupt handler: the SMBus protocol one SSPIF at a time.
+
+Why byte by byte: on the PIC18F452 the MSSP raises SSPIF once per address or data byte (and, in
+SSPM = 1110, on START and STOP); the firmware never sees a whole frame. So the handler is a state
+machine that folds every byte, address bytes included, into the SMBus PEC as it arrives (CRC-8
+table lookup, one per byte) and decides at the PEC byte whether the frame is good.
+
+What the hardware lets a slave do about a bad frame: it ACKs every byte automatically while
+BF = 0 and SSPOV = 0, so a byte can only be refused *before* it arrives. When the handler knows
+the rest of a frame is garbage (unknown register or general-call opcode, reserved flag bits,
+bad PEC, bytes after the PEC) it sets SSPOV itself: the MSSP then NACKs every following byte of
+the transaction and the master abandons it. The STOP interrupt clears SSPOV again. The byte that
+revealed the problem has already been ACKed; a bad PEC byte can only be reported through the
+``pec_error`` status flag. (SSPOV is a R/W bit and the datasheet's ACK rule checks it; whether
+silicon NACKs when firmware, rather than an overflow, set it is to be confirmed on a board.)
+
+Good frames take effect at their STOP: a COMMAND becomes the pending command, a LATCH whose seq
+equals the pending seq makes it the active one (both slaves see the same STOP, so both wheels
+switch together). A STATUS pointer write takes the snapshot the read then sends, byte per master
+ACK, with the PEC computed over the whole transaction (both address bytes included).
+"""
+
+from __future__ import annotations
+
+from enum import IntEnum
+
+from emulator.pic18 import costs
+from emulator.pic18.mssp import BF, D_A, P_BIT, R_W, SSPOV
+from firmware.slave_ram import (
+    BYTE_BITS,
+    CMD_CLEAR_FAULT,
+    CMD_RESERVED,
+    STATUS_BODY_LEN,
+    WORD16_BYTES,
+    WORD16_MASK,
+    WORD32_BYTES,
+    WORD32_MASK,
+    SlaveRam,
+)
+from protocol.frames import LATCH_OPCODE, Register
+from protocol.pec import pec
+from protocol.transaction import GENERAL_CALL
+
+#: const rom crc8_table[256]: the SMBus CRC-8 of each single byte (init 0).
+CRC8_TABLE: tuple[int, ...] = tuple(pec(bytes([i])) for i in range(1 << BYTE_BITS))
+#: What a read sends when there is nothing (left) to send.
+FILL_BYTE = 0xFF
+
+# Datasheet estimates (DS39564 instruction set) of the handler's building blocks, in cycles.
+#: MOVF byte,W; XORWF crc,W; MOVWF TBLPTRL; MOVLW/MOVWF TBLPTRH; TBLRD*; MOVFF TABLAT,crc.
+CRC_UPDATE = 9
+#: switch (state): MOVF state,W; ADDWF WREG; ADDWF PCL (computed jump); GOTO case.
+DISPATCH = 6
+#: MOVLW k; CPFSEQ f; BRA: compare a byte with a literal.
+COMPARE_LITERAL = 4
+#: MOVF idx,W; MOVFF PLUSW0,SSPBUF; INCF idx: load the next reply byte into SSPBUF.
+TX_LOAD = 4
+STATE_SET = costs.SFR_WRITE_LITERAL
+STORE = costs.MOVFF
+
+
+class Rx(IntEnum):
+    """Where the handler is in the current transaction."""
+
+    IDLE = 0
+    REGISTER = 1
+    CMD_SEQ = 2
+    CMD_FLAGS = 3
+    CMD_TQ_LO = 4
+    CMD_TQ_HI = 5
+    CMD_PEC = 6
+    STATUS_PTR = 7
+    TX = 8
+    TX_FILL = 9
+    GC_OPCODE = 10
+    GC_SEQ = 11
+    GC_PEC = 12
+    DONE_COMMAND = 13
+    DONE_LATCH = 14
+    REJECT = 15
+
+
+#: A STOP in these states cuts a frame addressed to this slave short: a bad frame.
+_TRUNCATED = frozenset({Rx.CMD_SEQ, Rx.CMD_FLAGS, Rx.CMD_TQ_LO, Rx.CMD_TQ_HI, Rx.CMD_PEC,
+                        Rx.GC_SEQ, Rx.GC_PEC})
+
+
+class SmbusSlave:
+    """State of the MSSP handler (its C statics) and the handler itself."""
+
+    def __init__(self, ram: SlaveRam) -> None:
+        self.ram = ram
+        self.state = Rx.IDLE
+        self.crc = 0
+        self.rx_seq = 0
+        self.rx_flags = 0
+        self.rx_tq_lo = 0
+        self.rx_tq_hi = 0
+        self.tx_index = 0
+        self.snapshot = bytearray(STATUS_BODY_LEN)
+        self.frames_ok = 0
+        self.frames_bad = 0
+
+    # -- the handler -------------------------------------------------------------------------
+    def service(self, mcu: object) -> None:
+        """One SSPIF (already tested and cleared by the ISR)."""
+        r = mcu.sfr  # type: ignore[attr-defined]
+        spend = mcu.spend  # type: ignore[attr-defined]
+        stat = r.SSPSTAT
+        con1 = r.SSPCON1
+        spend(costs.MOVFF + costs.BIT_TEST_BRANCH)  # stat = SSPSTAT; if (SSPOV)
+        if con1 & SSPOV and self.state != Rx.REJECT:
+            self._overflow(mcu, stat)
+            return
+        spend(costs.BIT_TEST_BRANCH)  # if (BF)
+        if stat & BF:
+            byte = r.SSPBUF
+            spend(STORE + costs.BIT_TEST_BRANCH)  # b = SSPBUF; if (!D_A)
+            if not stat & D_A:
+                spend(costs.BIT_TEST_BRANCH)  # if (R_W)
+                if stat & R_W:
+                    self._read_address(mcu, byte)
+                else:
+                    self._write_address(mcu, byte)
+            else:
+                self._data(mcu, byte)
+            return
+        spend(costs.BIT_TEST_BRANCH)  # if (R_W): the master ACKed, load the next byte
+        if stat & R_W:
+            spend(DISPATCH)
+            if self.state in (Rx.TX, Rx.TX_FILL):  # (REJECT: a NACKed read address)
+                self._transmit_next(mcu)
+            return
+        spend(costs.BIT_TEST_BRANCH)  # if (P): STOP; else START or the master's final NACK
+        if stat & P_BIT:
+            self._stop(mcu)
+
+    # -- receive -----------------------------------------------------------------------------
+    def _crc(self, mcu: object, byte: int) -> None:
+        self.crc = CRC8_TABLE[self.crc ^ byte]
+        mcu.spend(CRC_UPDATE)  # type: ignore[attr-defined]
+
+    def _reject(self, mcu: object, *, flag: bool) -> None:
+        """Refuse the rest of this transaction (SSPOV = 1 until STOP); count a bad frame."""
+        mcu.sfr.SSPCON1bits.SSPOV = 1  # type: ignore[attr-defined]
+        mcu.spend(costs.BIT_SET + STATE_SET)  # type: ignore[attr-defined]
+        self.state = Rx.REJECT
+        if flag:
+            self.ram.f_pec = 1
+            self.frames_bad += 1
+            mcu.spend(costs.BIT_SET)  # type: ignore[attr-defined]
+
+    def _overflow(self, mcu: object, stat: int) -> None:
+        """A byte arrived while the previous one was unread: the frame is lost."""
+        r = mcu.sfr  # type: ignore[attr-defined]
+        if stat & BF:
+            _ = r.SSPBUF
+        self.ram.f_overflow = 1
+        self.state = Rx.REJECT  # SSPOV stays set: the rest is NACKed; cleared at STOP
+        mcu.spend(costs.MOVFF + costs.BIT_SET + STATE_SET)  # type: ignore[attr-defined]
+
+    def _write_address(self, mcu: object, byte: int) -> None:
+        if self.state in (Rx.DONE_COMMAND, Rx.DONE_LATCH):
+            self._commit(mcu)  # its STOP interrupt was merged with this START: commit late
+        self.crc = 0
+        self._crc(mcu, byte)
+        spend = mcu.spend  # type: ignore[attr-defined]
+        spend(COMPARE_LITERAL + STATE_SET)
+        self.state = Rx.GC_OPCODE if byte == GENERAL_CALL << 1 else Rx.REGISTER
+
+    def _data(self, mcu: object, byte: int) -> None:
+        spend = mcu.spend  # type: ignore[attr-defined]
+        spend(DISPATCH)
+        s = self.state
+        if s == Rx.REGISTER:
+            self._crc(mcu, byte)
+            spend(COMPARE_LITERAL)
+            if byte == Register.COMMAND:
+                spend(STATE_SET)
+                self.state = Rx.CMD_SEQ
+                return
+            spend(COMPARE_LITERAL)
+            if byte == Register.STATUS:
+                self._take_snapshot(mcu)
+                spend(STATE_SET)
+                self.state = Rx.STATUS_PTR
+                return
+            self._reject(mcu, flag=True)
+        elif s == Rx.CMD_SEQ:
+            self.rx_seq = byte
+            self._crc(mcu, byte)
+            spend(STORE + STATE_SET)
+            self.state = Rx.CMD_FLAGS
+        elif s == Rx.CMD_FLAGS:
+            spend(costs.SFR_READ + costs.BIT_TEST_BRANCH + 1)  # MOVF; ANDLW; BNZ
+            if byte & CMD_RESERVED:
+                self._reject(mcu, flag=True)
+                return
+            self.rx_flags = byte
+            self._crc(mcu, byte)
+            spend(STORE + STATE_SET)
+            self.state = Rx.CMD_TQ_LO
+        elif s == Rx.CMD_TQ_LO:
+            self.rx_tq_lo = byte
+            self._crc(mcu, byte)
+            spend(STORE + STATE_SET)
+            self.state = Rx.CMD_TQ_HI
+        elif s == Rx.CMD_TQ_HI:
+            self.rx_tq_hi = byte
+            self._crc(mcu, byte)
+            spend(STORE + STATE_SET)
+            self.state = Rx.CMD_PEC
+        elif s == Rx.CMD_PEC:
+            self._check_pec(mcu, byte, Rx.DONE_COMMAND)
+        elif s == Rx.GC_OPCODE:
+            self._crc(mcu, byte)
+            spend(COMPARE_LITERAL)
+            if byte != LATCH_OPCODE:
+                self._reject(mcu, flag=False)  # another general call: not for us
+                return
+            spend(STATE_SET)
+            self.state = Rx.GC_SEQ
+        elif s == Rx.GC_SEQ:
+            self.rx_seq = byte
+            self._crc(mcu, byte)
+            spend(STORE + STATE_SET)
+            self.state = Rx.GC_PEC
+        elif s == Rx.GC_PEC:
+            self._check_pec(mcu, byte, Rx.DONE_LATCH)
+        elif s != Rx.REJECT:
+            # bytes after a complete frame, after the STATUS pointer, or outside any frame
+            self._reject(mcu, flag=True)
+
+    def _check_pec(self, mcu: object, byte: int, done: Rx) -> None:
+        mcu.spend(costs.SFR_READ + 1 + costs.BIT_TEST_BRANCH)  # type: ignore[attr-defined]
+        if byte != self.crc:  # MOVF crc,W; CPFSEQ; BRA
+            self._reject(mcu, flag=True)
+            return
+        mcu.spend(STATE_SET)  # type: ignore[attr-defined]
+        self.state = done
+
+    def _stop(self, mcu: object) -> None:
+        spend = mcu.spend  # type: ignore[attr-defined]
+        spend(DISPATCH)
+        s = self.state
+        if s in (Rx.DONE_COMMAND, Rx.DONE_LATCH):
+            self._commit(mcu)
+        elif s == Rx.REJECT:
+            mcu.sfr.SSPCON1bits.SSPOV = 0  # type: ignore[attr-defined]
+            spend(costs.BIT_CLEAR)
+        elif s in _TRUNCATED:
+            self.ram.f_pec = 1
+            self.frames_bad += 1
+            spend(costs.BIT_SET)
+        spend(STATE_SET)
+        self.state = Rx.IDLE
+
+    def _commit(self, mcu: object) -> None:
+        """A good frame's STOP: store the COMMAND as pending, or apply it on a LATCH."""
+        ram = self.ram
+        spend = mcu.spend  # type: ignore[attr-defined]
+        self.frames_ok += 1
+        if self.state == Rx.DONE_COMMAND:
+            ram.pend_seq = self.rx_seq
+            ram.pend_flags = self.rx_flags
+            ram.pend_torque = _int16(self.rx_tq_lo | self.rx_tq_hi << BYTE_BITS)
+            ram.pend_valid = 1
+            spend(4 * STORE + costs.BIT_SET)
+        else:
+            spend(costs.BIT_TEST_BRANCH + costs.SFR_READ + 1 + costs.BIT_TEST_BRANCH)
+            if ram.pend_valid and ram.pend_seq == self.rx_seq:
+                ram.act_seq = ram.pend_seq
+                ram.act_flags = ram.pend_flags
+                ram.act_torque = ram.pend_torque
+                ram.pend_valid = 0
+                spend(4 * STORE + costs.BIT_CLEAR + costs.BIT_TEST_BRANCH)
+                if ram.act_flags & CMD_CLEAR_FAULT:
+                    ram.f_watchdog = ram.f_pec = ram.f_overflow = 0
+                    spend(3 * costs.BIT_CLEAR)
+                ram.latched = 1
+                spend(costs.BIT_SET)
+        self.state = Rx.IDLE
+
+    # -- transmit ----------------------------------------------------------------------------
+    def _take_snapshot(self, mcu: object) -> None:
+        """Copy the published values into the reply buffer (one consistent instant)."""
+        ram = self.ram
+        snap = self.snapshot
+        snap[0] = ram.act_seq
+        snap[1] = ram.status_flags()
+        snap[2:6] = (ram.position & WORD32_MASK).to_bytes(WORD32_BYTES, "little")
+        snap[6:8] = (ram.speed & WORD16_MASK).to_bytes(WORD16_BYTES, "little")
+        snap[8:10] = (ram.duty & WORD16_MASK).to_bytes(WORD16_BYTES, "little")
+        # 9 MOVFF for the bytes; flags: CLRF + 6 x (BTFSC + BSF)
+        mcu.spend(9 * STORE + 1 + 6 * costs.BIT_TEST_BRANCH)  # type: ignore[attr-defined]
+
+    def _release(self, mcu: object, byte: int) -> None:
+        """Load SSPBUF and set CKP: the stretch ends here."""
+        r = mcu.sfr  # type: ignore[attr-defined]
+        mcu.spend(TX_LOAD)  # type: ignore[attr-defined]
+        r.SSPBUF = byte
+        mcu.spend(costs.BIT_SET)  # type: ignore[attr-defined]
+        r.SSPCON1bits.CKP = 1
+
+    def _read_address(self, mcu: object, byte: int) -> None:
+        spend = mcu.spend  # type: ignore[attr-defined]
+        spend(COMPARE_LITERAL)
+        if self.state != Rx.STATUS_PTR:  # a read without the STATUS pointer: bad frame
+            self._release(mcu, FILL_BYTE)
+            self.ram.f_pec = 1
+            self.frames_bad += 1
+            spend(costs.BIT_SET + STATE_SET)
+            self.state = Rx.TX_FILL
+            return
+        first = self.snapshot[0]
+        self._release(mcu, first)
+        self.tx_index = 1
+        self._crc(mcu, byte)  # after CKP: the PEC update does not stretch SCL
+        self._crc(mcu, first)
+        spend(STATE_SET)
+        self.state = Rx.TX
+
+    def _transmit_next(self, mcu: object) -> None:
+        spend = mcu.spend  # type: ignore[attr-defined]
+        if self.state != Rx.TX:
+            self._release(mcu, FILL_BYTE)
+            return
+        i = self.tx_index
+        spend(COMPARE_LITERAL)
+        if i < STATUS_BODY_LEN:
+            b = self.snapshot[i]
+            self._release(mcu, b)
+            self.tx_index = i + 1
+            self._crc(mcu, b)
+            return
+        spend(COMPARE_LITERAL)
+        if i == STATUS_BODY_LEN:
+            self._release(mcu, self.crc)
+            self.tx_index = i + 1
+            self.frames_ok += 1
+            return
+        self._release(mcu, FILL_BYTE)
+
+
+def _int16(u: int) -> int:
+    """Two bytes received little-endian -> signed int16 (the C union does this for free)."""
+    u &= WORD16_MASK
+    return u - (WORD16_MASK + 1) if u > WORD16_MASK >> 1 else u
