@@ -201,8 +201,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except RigError as exc:
         if debug:
             raise
-        print(f"wmr-rig: fault: {exc}", file=sys.stderr)
-        return EXIT_FAULT
+        code = getattr(exc, "exit_code", EXIT_FAULT)
+        label = "stopped" if code != EXIT_FAULT else "fault"
+        print(f"wmr-rig: {label}: {exc}", file=sys.stderr)
+        return int(code)
     except KeyboardInterrupt:
         print("wmr-rig: interrupted", file=sys.stderr)
         return 130

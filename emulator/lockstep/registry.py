@@ -20,6 +20,9 @@ NODE_KINDS: Final[Mapping[str, str]] = MappingProxyType(
     {
         "lockstep.counter": "emulator.lockstep.testnodes:make_counter",
         "lockstep.probe": "emulator.lockstep.testnodes:make_probe",
+        "rig.master": "emulator.rig.master_node:make_master",
+        "rig.slave": "emulator.rig.slave_node:make_slave",
+        "rig.plant": "emulator.rig.plant_node:make_plant",
     }
 )
 

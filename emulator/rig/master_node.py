@@ -1,0 +1,140 @@
+"""The master PIC18F452 as a lockstep node: MCU + master firmware, its MSSP on a bus to the
+slave nodes (:class:`~emulator.rig.peerbus.PeerBus`), the I2C traces written here.
+
+Requests: ``T`` (run one quantum with the ADC inputs of its start; reply: the tick's record),
+``Z`` (safe stop: zero torque to both slaves), ``S`` (counters).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from pathlib import Path
+
+from emulator.config import RigConfig
+from emulator.errors import RigError
+from emulator.lockstep.node import Peer
+from emulator.pic18.device import PIC18F452
+from emulator.rig import messages as msg
+from emulator.rig.nodes import parse_blob
+from emulator.rig.peerbus import PeerBus
+from emulator.trace import BusTracer
+from protocol.timing import BusTiming
+
+#: The master's per-tick record as it crosses to the conductor (f64 each; NaN = no value).
+MASTER_FIELDS: tuple[str, ...] = (
+    "tick_cycle", "e1_meas", "e2_meas", "e3_meas", "v_meas", "omega_meas", "s_hat",
+    "omega_r_meas", "v_d", "omega_d", "v_d_dot", "omega_d_dot", "v_tilde", "omega_tilde",
+    "alpha1", "alpha2", "beta1_hat", "beta2_hat", "u1", "u2", "T1", "T2", "fault",
+    "i2c_retries", "busy_cycles", "bus_cycles",
+)
+_LAW_TO_LOG = {
+    "e1_meas": "e1", "e2_meas": "e2", "e3_meas": "e3", "v_meas": "v", "omega_meas": "omega",
+    "s_hat": "s_hat", "omega_r_meas": "omega_r", "v_d": "v_d", "omega_d": "omega_d",
+    "v_d_dot": "v_d_dot", "omega_d_dot": "omega_d_dot", "v_tilde": "v_tilde",
+    "omega_tilde": "omega_tilde", "alpha1": "alpha1", "alpha2": "alpha2",
+    "beta1_hat": "beta1_hat", "beta2_hat": "beta2_hat", "u1": "u1", "u2": "u2",
+}
+NAN = math.nan
+
+
+def build_master_firmware(cfg: RigConfig) -> object:
+    from firmware.master import MasterFirmware
+
+    return MasterFirmware.from_config(cfg)
+
+
+def open_master_bus(cfg: RigConfig, peers: Mapping[str, Peer], tracer: BusTracer | None):
+    """The master's bus: to the slave nodes, or a real bridge named by ``bus.url``."""
+    timing = BusTiming(cfg.bus.hz)
+    if cfg.bus.url.startswith("virtual:"):
+        from emulator.bus import open_bus
+
+        open_bus(cfg.bus.url, timing=timing, fosc_hz=cfg.mcu.fosc_hz)  # validates the URL
+        return PeerBus(
+            {cfg.bus.addr_right: peers["slave_r"], cfg.bus.addr_left: peers["slave_l"]},
+            timing=timing,
+            fosc_hz=cfg.mcu.fosc_hz,
+            tracer=tracer,
+        )
+    from emulator.bus import open_bus
+
+    return open_bus(cfg.bus.url, timing=timing, fosc_hz=cfg.mcu.fosc_hz, tracer=tracer)
+
+
+class MasterNode:
+    def __init__(self, cfg: RigConfig, out: Path, peers: Mapping[str, Peer]) -> None:
+        from protocol.frames import TORQUE
+
+        self.lsb = TORQUE.lsb
+        timing = BusTiming(cfg.bus.hz)
+        self.tracer = BusTracer.to_files(
+            fosc_hz=cfg.mcu.fosc_hz,
+            timing=timing,
+            pcap_path=out / "trace.pcap",
+            vcd_path=out / "trace.vcd",
+            vcd_window_ns=int(cfg.bus.vcd_window_ms * 1e6),
+        )
+        self.bus = open_master_bus(cfg, peers, self.tracer)
+        self.fw = build_master_firmware(cfg)
+        self.mcu = PIC18F452(self.fw, fosc_hz=cfg.mcu.fosc_hz, name="master")  # type: ignore[arg-type]
+        self.mcu.mssp.bus = self.bus
+        self.busy_mark = 0
+        self.bus_mark = 0
+        self.retries = 0
+
+    def _record(self) -> list[float]:
+        recs = self.fw.take_records()  # type: ignore[attr-defined]
+        busy = self.mcu.busy_cycles - self.busy_mark
+        self.busy_mark = self.mcu.busy_cycles
+        bus_busy = self.bus.stats()["busy_cycles"]
+        bus = bus_busy - self.bus_mark
+        self.bus_mark = bus_busy
+        out = dict.fromkeys(MASTER_FIELDS, NAN)
+        if recs:
+            r = recs[-1]
+            law = r.law
+            for key, name in _LAW_TO_LOG.items():
+                out[key] = getattr(law, name)
+            out["tick_cycle"] = float(r.start_cycle)
+            out["T1"] = r.T1_raw * self.lsb
+            out["T2"] = r.T2_raw * self.lsb
+            out["fault"] = float(r.faulted)
+            out["i2c_retries"] = float(sum(x.retries for x in recs))
+        out["busy_cycles"] = float(busy)
+        out["bus_cycles"] = float(bus)
+        return [out[f] for f in MASTER_FIELDS]
+
+    def handle(self, request: bytes) -> bytes:
+        op = request[:1]
+        if op == msg.OP_TICK:
+            end, adc = msg.decode_tick(request)
+            for ch, counts in enumerate(adc):
+                self.mcu.adc.set_input_counts(ch, counts)
+            self.mcu.run_until(end)
+            return msg.encode_record(self._record())
+        if op == msg.OP_SAFE_STOP:
+            self.fw.safe_stop(self.mcu)  # type: ignore[attr-defined]
+            return b""
+        if op == msg.OP_STATS:
+            return msg.encode_stats(self.stats())
+        raise RigError(f"master: unknown request {op!r}")
+
+    def stats(self) -> dict[str, int]:
+        out: dict[str, int] = {}
+        for k, v in self.bus.stats().items():
+            out[f"i2c_{k}"] = int(v)
+        counters = getattr(self.fw, "counters", None)
+        if callable(counters):
+            for k, v in counters().items():
+                out[k] = int(v)
+        return out
+
+    def close(self) -> None:
+        self.bus.close()
+        self.tracer.close(self.mcu.now)
+
+
+def make_master(config: bytes, peers: Mapping[str, Peer]) -> MasterNode:
+    role, out, cfg = parse_blob(config)
+    return MasterNode(cfg, out, peers)

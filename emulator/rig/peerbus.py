@@ -1,0 +1,94 @@
+"""The master's I2C bus when each slave MCU is a node of its own (in its process or in-process).
+
+Why one path for both modes: the master's whole transaction goes to the node(s) that answer its
+address as one request (``X``), each slave runs :func:`emulator.bus.virtual.run_transaction` on
+its own MSSP and replies with the per-byte outcome, stretch and end cycle. The in-process mode
+uses the very same code with direct calls, so both modes are byte-identical by construction.
+
+A general call (address 0x00) reaches every slave; the outcomes combine as the wire would:
+a byte is ACKed when any slave ACKs it (wired-AND of NACK = high), the longest stretch wins.
+An address no slave owns is NACKed on the master's side without a round trip.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+from emulator.bus.base import CycleTiming, I2CBus, StretchCycles
+from emulator.bus.virtual import run_transaction
+from emulator.lockstep import wire
+from emulator.lockstep.node import Peer
+from emulator.rig.messages import OP_XFER
+from emulator.trace import BusTracer
+from protocol.timing import BusTiming
+from protocol.transaction import (
+    GENERAL_CALL,
+    MessageResult,
+    Transaction,
+    TransactionResult,
+)
+
+
+class PeerBus(I2CBus):
+    """I2C bus whose targets are slave nodes reached through lockstep peers."""
+
+    def __init__(
+        self,
+        peers: Mapping[int, Peer],
+        *,
+        timing: BusTiming,
+        fosc_hz: int,
+        tracer: BusTracer | None = None,
+    ) -> None:
+        super().__init__(timing=timing, fosc_hz=fosc_hz, tracer=tracer)
+        self._peers = dict(peers)
+        self._cycles = CycleTiming.from_bus_timing(timing, fosc_hz)
+
+    def _targets_for(self, txn: Transaction) -> list[Peer]:
+        addrs = {m.addr for m in txn.messages}
+        if GENERAL_CALL in addrs:
+            return list(self._peers.values())
+        return [self._peers[a] for a in sorted(addrs) if a in self._peers]
+
+    def _transfer(self, txn: Transaction, at_cycle: int) -> tuple[TransactionResult, StretchCycles]:
+        targets = self._targets_for(txn)
+        if not targets:
+            result, stretch, _ = run_transaction(txn, at_cycle, [], self._cycles)
+            return result, stretch
+        request = OP_XFER + wire.encode_transfer_request(txn, at_cycle)
+        replies = [wire.decode_transfer_reply(p.call(request)) for p in targets]
+        if len(replies) == 1:
+            return replies[0][0], replies[0][2]
+        return _combine([r[0] for r in replies]), _max_stretch([r[2] for r in replies])
+
+
+def _combine(results: list[TransactionResult]) -> TransactionResult:
+    """Wired-AND of several slaves' answers to one write-only transaction."""
+    txn = results[0].transaction
+    msgs: list[MessageResult] = []
+    for i, msg in enumerate(txn.messages):
+        per = [r.messages[i] for r in results if i < len(r.messages)]
+        if not per:
+            break
+        addr_ack = any(m.address_ack for m in per)
+        acked = [m for m in per if m.address_ack]
+        if not addr_ack:
+            msgs.append(MessageResult(msg, False))
+            break
+        longest = max(acked, key=lambda m: len(m.data))
+        n = len(longest.data)
+        acks = tuple(
+            any(j < len(m.acks) and m.acks[j] for m in acked) for j in range(n)
+        )
+        msgs.append(MessageResult(msg, True, longest.data, acks))
+        if not all(acks) or n < msg.length:
+            break
+    return TransactionResult(txn, tuple(msgs))
+
+
+def _max_stretch(maps: list[Mapping[tuple[int, int], int]]) -> dict[tuple[int, int], int]:
+    out: dict[tuple[int, int], int] = {}
+    for m in maps:
+        for k, v in m.items():
+            out[k] = max(out.get(k, 0), v)
+    return out

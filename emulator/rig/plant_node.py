@@ -1,0 +1,102 @@
+"""The plant as a lockstep node: integrates the robot over one quantum with the slaves' actuator
+schedules and answers with the sensor values at the quantum's end.
+
+Why schedules: a slave changes its PWM duty (or latched torque) at the cycle its firmware wrote
+it; the plant applies each change at that instant (zero-order hold between changes), so the I2C
+latency and the slaves' own ticks shape the motion as they would on the rig.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+from emulator.config import RigConfig
+from emulator.errors import RigError
+from emulator.lockstep.node import Peer
+from emulator.rig import messages as msg
+from emulator.rig.nodes import parse_blob
+from hostplant.errors import PlantError
+from hostplant.plant import Plant
+from hostplant.seam import Seam
+
+
+def build_plant(cfg: RigConfig) -> Plant:
+    ini = cfg.initial
+    return Plant(
+        robot=cfg.robot,
+        seam=Seam(cfg.seam),
+        actuator=cfg.run.actuator or "dcmotor",
+        motor=cfg.motor,
+        sensor=cfg.run.sensor or "touch",
+        sensor_params=cfg.sensor,
+        encoder=cfg.encoder,
+        v_r=cfg.run.v_r,
+        x_w0=ini.x_w,
+        y_w0=ini.y_w,
+        phi0=ini.phi_w,
+        v0=ini.v,
+        omega0=ini.omega,
+        dt=cfg.run.plant_dt,
+        seed=cfg.run.seed,
+    )
+
+
+class PlantNode:
+    """Request ``A`` (advance with schedules) -> sensors at the end; ``S`` -> counters."""
+
+    def __init__(self, cfg: RigConfig) -> None:
+        self.cfg = cfg
+        self.plant = build_plant(cfg)
+        self.fcy = cfg.mcu.fosc_hz // 4
+        self.ideal = (cfg.run.actuator or "dcmotor") == "ideal"
+        self.cycle = 0
+        self.inputs = [0.0, 0.0]
+        self.changes = 0
+
+    def sense(self) -> bytes:
+        p = self.plant
+        snap = p.snapshot()
+        values = [snap[name] for name in msg.PLANT_FIELDS]
+        return msg.encode_sense(p.adc_counts(), p.encoder_counts(), values)
+
+    def _apply(self) -> None:
+        if self.ideal:
+            self.plant.set_torques(self.inputs[0], self.inputs[1])
+        else:
+            self.plant.set_duties(self.inputs[0], self.inputs[1])
+
+    def advance(self, end: int, right: msg.Schedule, left: msg.Schedule) -> None:
+        events = sorted([(c, 0, v) for c, v in right] + [(c, 1, v) for c, v in left])
+        fcy = self.fcy
+        for cycle, wheel, value in events:
+            cycle = min(max(cycle, self.cycle), end)
+            if cycle > self.cycle:
+                self._apply()
+                self.plant.advance((cycle - self.cycle) / fcy)
+                self.cycle = cycle
+            self.inputs[wheel] = value
+            self.changes += 1
+        if end > self.cycle:
+            self._apply()
+            self.plant.advance((end - self.cycle) / fcy)
+            self.cycle = end
+
+    def handle(self, request: bytes) -> bytes:
+        op = request[:1]
+        try:
+            if op == msg.OP_ADVANCE:
+                end, right, left = msg.decode_plant_advance(request)
+                self.advance(end, right, left)
+                return self.sense()
+            if op == msg.OP_STATS:
+                return msg.encode_stats({"actuator_changes": self.changes})
+            if op == b"I":  # initial sensor values, at cycle 0
+                return self.sense()
+        except PlantError as exc:
+            raise RigError(f"plant: {exc}") from None
+        raise RigError(f"plant: unknown request {op!r}")
+
+
+def make_plant(config: bytes, peers: Mapping[str, Peer]) -> PlantNode:
+    _role, _out, cfg = parse_blob(config)
+    return PlantNode(cfg)

@@ -1,0 +1,347 @@
+"""``wmr-rig run``: three emulated PIC18F452 nodes and the plant, in lockstep virtual time.
+
+One quantum = one 10 ms control tick (100 000 cycles at Fosc = 40 MHz). The MCUs boot during
+quantum 0; the robot starts moving at the start of quantum 1 (plant time t = 0). Each quantum:
+
+1. the slaves get the encoder counts of the plant at the quantum's start (``F``, broadcast);
+2. the master runs the quantum (``T``): its Timer0 tick samples the ADC (the plant's pot counts at
+   the quantum's start), reads both slaves' status, computes the law, writes both commands and
+   the general-call latch -- each I2C transaction goes whole to the slave node(s) (peer ``X``);
+3. the slaves run to the quantum's end (``A``, broadcast) and return when their PWM duty (or
+   latched torque) changed;
+4. the plant integrates the quantum with those changes at their cycles and returns the sensors.
+
+Row k of log.csv holds the plant's true state at t_k and what the master's tick k computed.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from types import FrameType
+from typing import Any
+
+from emulator.config import RigConfig
+from emulator.errors import RigError, UserError
+from emulator.lockstep import Conductor, NodeSpec
+from emulator.progress import ProgressBar
+from emulator.rig import messages as msg
+from emulator.rig.master_node import MASTER_FIELDS
+from emulator.rig.nodes import node_blob
+from emulator.runlog import (
+    LOG_COLUMNS,
+    LogWriter,
+    config_summary,
+    read_log,
+    summarize_log,
+    write_summary,
+)
+
+#: Columns the rig adds after the common ones (docs/log-format.md).
+RIG_COLUMNS: tuple[str, ...] = (
+    "tick_cycle",
+    "cpu_master",
+    "cpu_slave_r",
+    "cpu_slave_l",
+    "bus_util",
+    "duty_right",
+    "duty_left",
+    "enc_right",
+    "enc_left",
+    "fault",
+    "i2c_retries",
+)
+
+SLAVES = ("slave_r", "slave_l")
+
+
+class Interrupted(RigError):
+    """The run was stopped by SIGINT or SIGTERM (exit 130 / 143)."""
+
+    def __init__(self, signum: int) -> None:
+        name = signal.Signals(signum).name
+        super().__init__(f"interrupted by {name}: zero torque sent, logs and traces flushed")
+        self.exit_code = 128 + signum
+
+
+@contextmanager
+def _signals_raise() -> Iterator[None]:
+    """Turn SIGINT/SIGTERM into :class:`Interrupted` so the run can stop safely."""
+
+    def handler(signum: int, frame: FrameType | None) -> None:
+        raise Interrupted(signum)
+
+    old = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        for s in old:
+            signal.signal(s, handler)
+    except ValueError:  # not the main thread: leave signals alone
+        old = {}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+def _specs(cfg: RigConfig, out: Path) -> tuple[list[NodeSpec], list[tuple[str, str]]]:
+    nodes = [
+        NodeSpec("master", "rig.master", node_blob(cfg, "master", out)),
+        NodeSpec("slave_r", "rig.slave", node_blob(cfg, "right", out)),
+        NodeSpec("slave_l", "rig.slave", node_blob(cfg, "left", out)),
+        NodeSpec("plant", "rig.plant", node_blob(cfg, "plant", out)),
+    ]
+    peers = [("master", "slave_r"), ("master", "slave_l")]
+    return nodes, peers
+
+
+class _Pacer:
+    """``--realtime``: hold each quantum until its wall-clock deadline; measure jitter.
+
+    The only place the wall clock is read: it paces, it never decides anything virtual.
+    """
+
+    def __init__(self, period_s: float, enabled: bool) -> None:
+        self.period = period_s
+        self.enabled = enabled
+        self.t0 = 0.0
+        self.jitter: list[float] = []
+        self.misses = 0
+
+    def start(self) -> None:
+        self.t0 = time.perf_counter()
+
+    def wait(self, k: int) -> None:
+        if not self.enabled:
+            return
+        deadline = self.t0 + k * self.period
+        now = time.perf_counter()
+        if now > deadline + self.period:
+            self.misses += 1
+        while now < deadline:
+            rest = deadline - now
+            if rest > 0.002:
+                time.sleep(rest - 0.001)
+            now = time.perf_counter()
+        self.jitter.append(now - deadline)
+
+    def summary(self) -> dict[str, Any]:
+        if not self.enabled or not self.jitter:
+            return {"enabled": self.enabled}
+        js = sorted(self.jitter)
+
+        def pct(p: float) -> float:
+            return js[min(len(js) - 1, int(p * len(js)))] * 1e3
+
+        return {
+            "enabled": True,
+            "deadline_misses": self.misses,
+            "jitter_ms": {"p50": pct(0.5), "p99": pct(0.99), "max": js[-1] * 1e3},
+        }
+
+
+def run_rig(
+    cfg: RigConfig,
+    out_dir: Path,
+    *,
+    plots: bool = True,
+    realtime: bool = False,
+    progress: bool | None = None,
+) -> dict[str, Any]:
+    """Run the full rig, write the run directory, return the summary."""
+    if abs(cfg.run.tick - 0.01) > 1e-12:
+        raise UserError(f"run.tick: the rig's firmware ticks every 10 ms, got {cfg.run.tick}")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "config.toml").write_text(cfg.to_toml())
+    fcy = cfg.mcu.fosc_hz // 4
+    q = round(fcy * cfg.run.tick)
+    n_ticks = int(math.floor(cfg.duration / cfg.run.tick + 1e-9))
+    nodes, peers = _specs(cfg, out)
+    columns = LOG_COLUMNS + RIG_COLUMNS
+    pacer = _Pacer(cfg.run.tick, realtime)
+    mode = cfg.rig.mode
+    cpus = None
+    if mode == "multiprocess" and hasattr(os, "sched_getaffinity"):
+        # One CPU for all nodes: strictly alternating lockstep wakes faster on one core.
+        cpus = {min(os.sched_getaffinity(0))}
+    loads: dict[str, list[float]] = {"master": [], "slave_r": [], "slave_l": []}
+    bus_util: list[float] = []
+    wall0 = time.perf_counter()
+    stats: dict[str, dict[str, int]] = {}
+    interrupted: Interrupted | None = None
+    conductor = Conductor(nodes, peers, mode=mode, quantum_cycles=q, cpus=cpus)
+    try:
+        with (
+            _signals_raise(),
+            LogWriter(out / "log.csv", columns) as log,
+            ProgressBar(n_ticks, label="rig", enabled=progress) as bar,
+        ):
+            try:
+                adc, enc, plant_vals = msg.decode_sense(conductor.call("plant", b"I"))
+                # Quantum 0: the MCUs boot; the plant waits.
+                conductor.call("master", msg.encode_tick(q, adc))
+                conductor.broadcast({s: msg.encode_advance(q) for s in SLAVES})
+                duties = [0.0, 0.0]
+                pacer.start()
+                for k in range(n_ticks):
+                    start, end = (k + 1) * q, (k + 2) * q
+                    conductor.broadcast(
+                        {
+                            "slave_r": msg.encode_feed(start, enc[0]),
+                            "slave_l": msg.encode_feed(start, enc[1]),
+                        }
+                    )
+                    rec_raw = conductor.call("master", msg.encode_tick(end, adc))
+                    rec = dict(zip(MASTER_FIELDS, msg.decode_record(rec_raw, len(MASTER_FIELDS)),
+                                   strict=True))
+                    adv = conductor.broadcast({s: msg.encode_advance(end) for s in SLAVES})
+                    busy_r, sched_r = msg.decode_slave_advance_reply(adv["slave_r"])
+                    busy_l, sched_l = msg.decode_slave_advance_reply(adv["slave_l"])
+                    row = _row(k, plant_vals, adc, enc, rec, duties, q, busy_r, busy_l)
+                    loads["master"].append(row["cpu_master"])
+                    loads["slave_r"].append(row["cpu_slave_r"])
+                    loads["slave_l"].append(row["cpu_slave_l"])
+                    bus_util.append(row["bus_util"])
+                    log.write(row)
+                    if sched_r:
+                        duties[0] = sched_r[-1][1]
+                    if sched_l:
+                        duties[1] = sched_l[-1][1]
+                    adc, enc, plant_vals = msg.decode_sense(
+                        conductor.call("plant", msg.encode_plant_advance(end, sched_r, sched_l))
+                    )
+                    bar.update(k + 1)
+                    pacer.wait(k + 1)
+            except Interrupted as exc:
+                interrupted = exc
+                _safe_stop(conductor)
+            for name in ("master", "slave_r", "slave_l", "plant"):
+                stats[name] = msg.decode_stats(conductor.call(name, msg.OP_STATS))
+    finally:
+        conductor.close()
+    wall = time.perf_counter() - wall0
+    summary = _summary(cfg, out, loads, bus_util, stats, pacer, wall, n_ticks)
+    write_summary(out / "summary.json", summary)
+    if plots and interrupted is None:
+        from emulator.plots import make_plots
+
+        summary["plots"] = [p.name for p in make_plots(out / "log.csv", out)]
+        write_summary(out / "summary.json", summary)
+    if interrupted is not None:
+        raise interrupted
+    return summary
+
+
+def _safe_stop(conductor: Conductor) -> None:
+    """Zero torque to both slaves from the master, then let the slaves apply it."""
+    try:
+        conductor.call("master", msg.OP_SAFE_STOP)
+    except RigError:
+        pass
+
+
+def _row(
+    k: int,
+    plant: tuple[float, ...],
+    adc: tuple[int, int, int],
+    enc: tuple[int, int],
+    rec: dict[str, float],
+    duties: list[float],
+    q: int,
+    busy_r: int,
+    busy_l: int,
+) -> dict[str, float | int]:
+    p = dict(zip(msg.PLANT_FIELDS, plant, strict=True))
+    row: dict[str, float | int] = {
+        "k": k,
+        "t": p["t"],
+        "x": p["x"],
+        "y": p["y"],
+        "phi": p["phi"],
+        "v": p["v"],
+        "omega": p["omega"],
+        "x_w": p["x_w"],
+        "y_w": p["y_w"],
+        "x_r": p["x_r"],
+        "y_r": p["y_r"],
+        "phi_r": p["phi_r"],
+        "omega_r": p["omega_r"],
+        "s_r": p["s_r"],
+        "e1": p["e1"],
+        "e2": p["e2"],
+        "e3": p["e3"],
+        "adc_linear": adc[0],
+        "adc_rotary": adc[1],
+        "adc_along": adc[2],
+        "rpm_right": p["rpm_right"],
+        "rpm_left": p["rpm_left"],
+        "duty_right": duties[0],
+        "duty_left": duties[1],
+        "enc_right": enc[0],
+        "enc_left": enc[1],
+        "cpu_master": 100.0 * rec["busy_cycles"] / q,
+        "cpu_slave_r": 100.0 * busy_r / q,
+        "cpu_slave_l": 100.0 * busy_l / q,
+        "bus_util": 100.0 * rec["bus_cycles"] / q,
+    }
+    for name in (
+        "e1_meas", "e2_meas", "e3_meas", "v_meas", "omega_meas", "s_hat", "omega_r_meas",
+        "v_d", "omega_d", "v_d_dot", "omega_d_dot", "v_tilde", "omega_tilde", "alpha1",
+        "alpha2", "beta1_hat", "beta2_hat", "u1", "u2", "T1", "T2", "tick_cycle", "fault",
+        "i2c_retries",
+    ):
+        row[name] = rec[name]
+    return row
+
+
+def _load(values: list[float]) -> dict[str, float]:
+    if not values:
+        return {"mean_pct": 0.0, "max_pct": 0.0}
+    return {"mean_pct": sum(values) / len(values), "max_pct": max(values)}
+
+
+def _summary(
+    cfg: RigConfig,
+    out: Path,
+    loads: dict[str, list[float]],
+    bus_util: list[float],
+    stats: dict[str, dict[str, int]],
+    pacer: _Pacer,
+    wall: float,
+    n_ticks: int,
+) -> dict[str, Any]:
+    summary = config_summary(cfg)
+    summary["kind"] = "rig"
+    summary["rig"] = {
+        "mode": cfg.rig.mode,
+        "controller": cfg.rig.controller,
+        "bus": cfg.bus.url,
+        "bus_hz": cfg.bus.hz,
+        "fosc_hz": cfg.mcu.fosc_hz,
+    }
+    summary["cpu_load_per_tick"] = {name: _load(v) for name, v in loads.items()}
+    summary["i2c_bus_utilisation_per_tick"] = _load(bus_util)
+    master = stats.get("master", {})
+    summary["i2c"] = {k: v for k, v in master.items() if k.startswith("i2c_")}
+    summary["faults"] = {
+        "master": {k: v for k, v in master.items() if k.startswith("fault")},
+        "slave_r": stats.get("slave_r", {}),
+        "slave_l": stats.get("slave_l", {}),
+    }
+    summary["fixed_point"] = {k: v for k, v in master.items() if k.startswith("fx_")}
+    summary["realtime"] = pacer.summary()
+    emulated = n_ticks * cfg.run.tick
+    summary["speed"] = {
+        "emulated_s": emulated,
+        "wall_s": wall,
+        "emulated_s_per_wall_s": emulated / wall if wall > 0 else None,
+    }
+    log = read_log(out / "log.csv")
+    summary["results"] = summarize_log(log) if log["t"].size else {"ticks": 0}
+    return summary

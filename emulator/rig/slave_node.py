@@ -1,0 +1,108 @@
+"""A servo-slave PIC18F452 as a lockstep node: MCU + slave firmware, its MSSP on the I2C wire.
+
+Requests: ``F`` (encoder count at a cycle), ``X`` (a whole I2C transaction from the master, run
+byte by byte on this MCU's MSSP by :func:`emulator.bus.virtual.run_transaction`), ``A`` (run to
+the quantum's end; reply with the actuator changes of the quantum), ``S`` (counters).
+The actuator value is read from the board's pins and SFRs (signed PWM duty) or, with the
+``ideal`` actuator, the torque set point the firmware applies.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+from emulator.bus.base import CycleTiming
+from emulator.bus.virtual import run_transaction
+from emulator.config import RigConfig
+from emulator.errors import RigError
+from emulator.lockstep import wire
+from emulator.lockstep.node import Peer
+from emulator.pic18.device import PIC18F452
+from emulator.rig import messages as msg
+from emulator.rig.nodes import parse_blob
+from protocol.timing import BusTiming
+
+
+def build_slave_firmware(cfg: RigConfig, role: str) -> object:
+    from firmware.slave import SlaveFirmware
+
+    addr = cfg.bus.addr_right if role == "right" else cfg.bus.addr_left
+    return SlaveFirmware(addr, motor=cfg.motor, encoder=cfg.encoder)
+
+
+def applied_torque(fw: object) -> float:
+    """``ideal`` actuator: the torque set point the slave applies (0 while its output is off).
+
+    Read from the firmware's RAM like a debugger would; the real board has no torque output.
+    """
+    from protocol.frames import TORQUE
+
+    ram = fw.ram  # type: ignore[attr-defined]
+    return ram.act_torque * TORQUE.lsb if ram.out_enabled else 0.0
+
+
+class SlaveNode:
+    def __init__(self, cfg: RigConfig, role: str) -> None:
+        from firmware.slave import board_duty
+
+        self.role = role
+        self.fw = build_slave_firmware(cfg, role)
+        self.mcu = PIC18F452(self.fw, fosc_hz=cfg.mcu.fosc_hz, name=f"slave_{role}")  # type: ignore[arg-type]
+        self.timing = CycleTiming.from_bus_timing(BusTiming(cfg.bus.hz), cfg.mcu.fosc_hz)
+        self.ideal = (cfg.run.actuator or "dcmotor") == "ideal"
+        self._read = (lambda: applied_torque(self.fw)) if self.ideal else (
+            lambda: board_duty(self.mcu)
+        )
+        self.schedule: list[tuple[int, float]] = []
+        self.last = 0.0
+        self.busy_mark = 0
+        self.transfers = 0
+
+    def _note(self) -> None:
+        value = float(self._read())
+        if value != self.last:
+            self.schedule.append((self.mcu.now, value))
+            self.last = value
+
+    def _run_to(self, cycle: int) -> None:
+        """Advance event by event so every actuator change is stamped with its cycle."""
+        mcu = self.mcu
+        sched = mcu.sched
+        while sched.next_cycle <= cycle:
+            mcu.run_until(max(sched.next_cycle, mcu.now))
+            self._note()
+        mcu.run_until(cycle)
+        self._note()
+
+    def handle(self, request: bytes) -> bytes:
+        op = request[:1]
+        if op == msg.OP_XFER:
+            txn, start = wire.decode_transfer_request(request[1:])
+            self._run_to(start)
+            result, stretch, end = run_transaction(txn, start, [self.mcu.mssp], self.timing)
+            self._note()
+            self.transfers += 1
+            return wire.encode_transfer_reply(result, end, stretch)
+        if op == msg.OP_FEED:
+            cycle, count = msg.decode_feed(request)
+            self._run_to(cycle)
+            self.mcu.encoder.feed_position(count)
+            return b""
+        if op == msg.OP_ADVANCE:
+            end = msg.decode_advance(request)
+            self._run_to(end)
+            busy = self.mcu.busy_cycles - self.busy_mark
+            self.busy_mark = self.mcu.busy_cycles
+            sched, self.schedule = self.schedule, []
+            return msg.encode_slave_advance_reply(busy, sched)
+        if op == msg.OP_STATS:
+            counters = getattr(self.fw, "counters", None)
+            stats = dict(counters()) if callable(counters) else {}
+            stats["transfers"] = self.transfers
+            return msg.encode_stats(stats)
+        raise RigError(f"slave_{self.role}: unknown request {op!r}")
+
+
+def make_slave(config: bytes, peers: Mapping[str, Peer]) -> SlaveNode:
+    role, _out, cfg = parse_blob(config)
+    return SlaveNode(cfg, role)
