@@ -3,18 +3,18 @@
 Every request starts with one ASCII opcode byte. The I2C transfer between the master and a slave
 uses :mod:`emulator.lockstep.wire`'s transfer request/reply behind the opcode ``X``.
 
-=========  =========  ================================================================================
-node       opcode     payload  ->  reply
-=========  =========  ================================================================================
-master     ``T``      u64 end_cycle, u16 an0, u16 an1, u16 an2  ->  MASTER_RECORD (f64 x n, see below)
-master     ``Z``      (safe stop)  ->  empty
-slave      ``F``      u64 cycle, i64 encoder count (x4, motor shaft)  ->  empty
-slave      ``A``      u64 end_cycle  ->  u32 busy_cycles, u16 n, n x (u64 cycle, f64 actuator value)
-slave      ``X``      wire.encode_transfer_request  ->  wire.encode_transfer_reply
-plant      ``A``      u64 end_cycle, 2 x schedule (u16 n, n x (u64 cycle, f64 value))
-                      ->  u16 an0, an1, an2, i64 enc1, enc2, f64 x len(PLANT_FIELDS)
-any        ``S``      ->  u16 n, n x (u8 len, name, i64 value)   (counters for summary.json)
-=========  =========  ================================================================================
+=======  ======  ==================================================================================
+node     opcode  payload  ->  reply
+=======  ======  ==================================================================================
+master   ``T``   u64 end_cycle, u16 an0, u16 an1, u16 an2  ->  MASTER_RECORD (f64 x n, see below)
+master   ``Z``   (safe stop)  ->  empty
+slave    ``F``   u64 cycle, i64 encoder count (x4, motor shaft)  ->  empty
+slave    ``A``   u64 end_cycle  ->  u32 busy_cycles, u16 n, n x (u64 cycle, f64 actuator value)
+slave    ``X``   wire.encode_transfer_request  ->  wire.encode_transfer_reply
+plant    ``A``   u64 end_cycle, 2 x schedule (u16 n, n x (u64 cycle, f64 value))
+                 ->  u16 an0, an1, an2, i64 enc1, enc2, f64 x len(PLANT_FIELDS)
+any      ``S``   ->  u16 n, n x (u8 len, name, i64 value)   (counters for summary.json)
+=======  ======  ==================================================================================
 
 The slave's actuator value is the signed PWM duty in [-1, 1] (``dcmotor``) or the applied wheel
 torque in N·m (``ideal`` actuator: the torque set point the slave latched).
@@ -120,7 +120,9 @@ def encode_plant_advance(end_cycle: int, right: Schedule, left: Schedule) -> byt
     return OP_ADVANCE + _U64.pack(end_cycle) + _pack_schedule(right) + _pack_schedule(left)
 
 
-def decode_plant_advance(buf: bytes) -> tuple[int, list[tuple[int, float]], list[tuple[int, float]]]:
+def decode_plant_advance(
+    buf: bytes,
+) -> tuple[int, list[tuple[int, float]], list[tuple[int, float]]]:
     _need(buf, 1 + _U64.size, "plant_advance.end")
     end = int(_U64.unpack_from(buf, 1)[0])
     right, pos = _unpack_schedule(buf, 1 + _U64.size)

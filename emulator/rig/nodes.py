@@ -24,7 +24,7 @@ def parse_blob(blob: bytes) -> tuple[str, Path, RigConfig]:
     try:
         role_b, out_b, toml_b = blob.split(b"\0", 2)
     except ValueError:
-        raise ConfigError("node config: expected role, out_dir and config separated by NUL") from None
+        raise ConfigError("node config: expected role, out_dir, config separated by NUL") from None
     role = role_b.decode()
     if role not in ROLES:
         raise ConfigError(f"node config: unknown role {role!r}")
