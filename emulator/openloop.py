@@ -307,7 +307,7 @@ def bounds_table(report: CompareReport, bounds: Mapping[str, float]) -> str:
 # -- input sequences -------------------------------------------------------------------------
 
 
-def si_rows_from_log(log: Mapping[str, Sequence[float]]) -> list[SiRow]:
+def si_rows_from_log(log: Mapping[str, Iterable[float]]) -> list[SiRow]:
     """The inputs and estimates the float run's controller used, row by row."""
     cols = ("e1_meas", "e2_meas", "e3_meas", "v_meas", "omega_meas", "omega_r_meas",
             "beta1_hat", "beta2_hat")
@@ -315,7 +315,7 @@ def si_rows_from_log(log: Mapping[str, Sequence[float]]) -> list[SiRow]:
                                                             strict=True)]
 
 
-def raw_rows_from_log(log: Mapping[str, Sequence[float]]) -> list[RawRow]:
+def raw_rows_from_log(log: Mapping[str, Iterable[float]]) -> list[RawRow]:
     """ADC counts as logged; wheel speeds (rpm columns) as the slaves would report them."""
     out = []
     cols = ("adc_linear", "adc_rotary", "adc_along", "rpm_right", "rpm_left", "omega_r_meas",
