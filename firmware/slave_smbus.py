@@ -23,6 +23,7 @@ ACK, with the PEC computed over the whole transaction (both address bytes includ
 from __future__ import annotations
 
 from enum import IntEnum
+from typing import TYPE_CHECKING
 
 from emulator.pic18 import costs
 from emulator.pic18.mssp import BF, D_A, P_BIT, R_W, SSPOV
@@ -40,6 +41,9 @@ from firmware.slave_ram import (
 from protocol.frames import LATCH_OPCODE, Register
 from protocol.pec import pec
 from protocol.transaction import GENERAL_CALL
+
+if TYPE_CHECKING:
+    from emulator.pic18.device import PIC18F452
 
 #: const rom crc8_table[256]: the SMBus CRC-8 of each single byte (init 0).
 CRC8_TABLE: tuple[int, ...] = tuple(pec(bytes([i])) for i in range(1 << BYTE_BITS))
@@ -102,10 +106,10 @@ class SmbusSlave:
         self.frames_bad = 0
 
     # -- the handler -------------------------------------------------------------------------
-    def service(self, mcu: object) -> None:
+    def service(self, mcu: PIC18F452) -> None:
         """One SSPIF (already tested and cleared by the ISR)."""
-        r = mcu.sfr  # type: ignore[attr-defined]
-        spend = mcu.spend  # type: ignore[attr-defined]
+        r = mcu.sfr
+        spend = mcu.spend
         stat = r.SSPSTAT
         con1 = r.SSPCON1
         spend(costs.MOVFF + costs.BIT_TEST_BRANCH)  # stat = SSPSTAT; if (SSPOV)
@@ -136,40 +140,40 @@ class SmbusSlave:
             self._stop(mcu)
 
     # -- receive -----------------------------------------------------------------------------
-    def _crc(self, mcu: object, byte: int) -> None:
+    def _crc(self, mcu: PIC18F452, byte: int) -> None:
         self.crc = CRC8_TABLE[self.crc ^ byte]
-        mcu.spend(CRC_UPDATE)  # type: ignore[attr-defined]
+        mcu.spend(CRC_UPDATE)
 
-    def _reject(self, mcu: object, *, flag: bool) -> None:
+    def _reject(self, mcu: PIC18F452, *, flag: bool) -> None:
         """Refuse the rest of this transaction (SSPOV = 1 until STOP); count a bad frame."""
-        mcu.sfr.SSPCON1bits.SSPOV = 1  # type: ignore[attr-defined]
-        mcu.spend(costs.BIT_SET + STATE_SET)  # type: ignore[attr-defined]
+        mcu.sfr.SSPCON1bits.SSPOV = 1
+        mcu.spend(costs.BIT_SET + STATE_SET)
         self.state = Rx.REJECT
         if flag:
             self.ram.f_pec = 1
             self.frames_bad += 1
-            mcu.spend(costs.BIT_SET)  # type: ignore[attr-defined]
+            mcu.spend(costs.BIT_SET)
 
-    def _overflow(self, mcu: object, stat: int) -> None:
+    def _overflow(self, mcu: PIC18F452, stat: int) -> None:
         """A byte arrived while the previous one was unread: the frame is lost."""
-        r = mcu.sfr  # type: ignore[attr-defined]
+        r = mcu.sfr
         if stat & BF:
             _ = r.SSPBUF
         self.ram.f_overflow = 1
         self.state = Rx.REJECT  # SSPOV stays set: the rest is NACKed; cleared at STOP
-        mcu.spend(costs.MOVFF + costs.BIT_SET + STATE_SET)  # type: ignore[attr-defined]
+        mcu.spend(costs.MOVFF + costs.BIT_SET + STATE_SET)
 
-    def _write_address(self, mcu: object, byte: int) -> None:
+    def _write_address(self, mcu: PIC18F452, byte: int) -> None:
         if self.state in (Rx.DONE_COMMAND, Rx.DONE_LATCH):
             self._commit(mcu)  # its STOP interrupt was merged with this START: commit late
         self.crc = 0
         self._crc(mcu, byte)
-        spend = mcu.spend  # type: ignore[attr-defined]
+        spend = mcu.spend
         spend(COMPARE_LITERAL + STATE_SET)
         self.state = Rx.GC_OPCODE if byte == GENERAL_CALL << 1 else Rx.REGISTER
 
-    def _data(self, mcu: object, byte: int) -> None:
-        spend = mcu.spend  # type: ignore[attr-defined]
+    def _data(self, mcu: PIC18F452, byte: int) -> None:
+        spend = mcu.spend
         spend(DISPATCH)
         s = self.state
         if s == Rx.REGISTER:
@@ -231,22 +235,22 @@ class SmbusSlave:
             # bytes after a complete frame, after the STATUS pointer, or outside any frame
             self._reject(mcu, flag=True)
 
-    def _check_pec(self, mcu: object, byte: int, done: Rx) -> None:
-        mcu.spend(costs.SFR_READ + 1 + costs.BIT_TEST_BRANCH)  # type: ignore[attr-defined]
+    def _check_pec(self, mcu: PIC18F452, byte: int, done: Rx) -> None:
+        mcu.spend(costs.SFR_READ + 1 + costs.BIT_TEST_BRANCH)
         if byte != self.crc:  # MOVF crc,W; CPFSEQ; BRA
             self._reject(mcu, flag=True)
             return
-        mcu.spend(STATE_SET)  # type: ignore[attr-defined]
+        mcu.spend(STATE_SET)
         self.state = done
 
-    def _stop(self, mcu: object) -> None:
-        spend = mcu.spend  # type: ignore[attr-defined]
+    def _stop(self, mcu: PIC18F452) -> None:
+        spend = mcu.spend
         spend(DISPATCH)
         s = self.state
         if s in (Rx.DONE_COMMAND, Rx.DONE_LATCH):
             self._commit(mcu)
         elif s == Rx.REJECT:
-            mcu.sfr.SSPCON1bits.SSPOV = 0  # type: ignore[attr-defined]
+            mcu.sfr.SSPCON1bits.SSPOV = 0
             spend(costs.BIT_CLEAR)
         elif s in _TRUNCATED:
             self.ram.f_pec = 1
@@ -255,10 +259,10 @@ class SmbusSlave:
         spend(STATE_SET)
         self.state = Rx.IDLE
 
-    def _commit(self, mcu: object) -> None:
+    def _commit(self, mcu: PIC18F452) -> None:
         """A good frame's STOP: store the COMMAND as pending, or apply it on a LATCH."""
         ram = self.ram
-        spend = mcu.spend  # type: ignore[attr-defined]
+        spend = mcu.spend
         self.frames_ok += 1
         if self.state == Rx.DONE_COMMAND:
             ram.pend_seq = self.rx_seq
@@ -282,7 +286,7 @@ class SmbusSlave:
         self.state = Rx.IDLE
 
     # -- transmit ----------------------------------------------------------------------------
-    def _take_snapshot(self, mcu: object) -> None:
+    def _take_snapshot(self, mcu: PIC18F452) -> None:
         """Copy the published values into the reply buffer (one consistent instant)."""
         ram = self.ram
         snap = self.snapshot
@@ -292,18 +296,18 @@ class SmbusSlave:
         snap[6:8] = (ram.speed & WORD16_MASK).to_bytes(WORD16_BYTES, "little")
         snap[8:10] = (ram.duty & WORD16_MASK).to_bytes(WORD16_BYTES, "little")
         # 9 MOVFF for the bytes; flags: CLRF + 6 x (BTFSC + BSF)
-        mcu.spend(9 * STORE + 1 + 6 * costs.BIT_TEST_BRANCH)  # type: ignore[attr-defined]
+        mcu.spend(9 * STORE + 1 + 6 * costs.BIT_TEST_BRANCH)
 
-    def _release(self, mcu: object, byte: int) -> None:
+    def _release(self, mcu: PIC18F452, byte: int) -> None:
         """Load SSPBUF and set CKP: the stretch ends here."""
-        r = mcu.sfr  # type: ignore[attr-defined]
-        mcu.spend(TX_LOAD)  # type: ignore[attr-defined]
+        r = mcu.sfr
+        mcu.spend(TX_LOAD)
         r.SSPBUF = byte
-        mcu.spend(costs.BIT_SET)  # type: ignore[attr-defined]
+        mcu.spend(costs.BIT_SET)
         r.SSPCON1bits.CKP = 1
 
-    def _read_address(self, mcu: object, byte: int) -> None:
-        spend = mcu.spend  # type: ignore[attr-defined]
+    def _read_address(self, mcu: PIC18F452, byte: int) -> None:
+        spend = mcu.spend
         spend(COMPARE_LITERAL)
         if self.state != Rx.STATUS_PTR:  # a read without the STATUS pointer: bad frame
             self._release(mcu, FILL_BYTE)
@@ -320,8 +324,8 @@ class SmbusSlave:
         spend(STATE_SET)
         self.state = Rx.TX
 
-    def _transmit_next(self, mcu: object) -> None:
-        spend = mcu.spend  # type: ignore[attr-defined]
+    def _transmit_next(self, mcu: PIC18F452) -> None:
+        spend = mcu.spend
         if self.state != Rx.TX:
             self._release(mcu, FILL_BYTE)
             return
