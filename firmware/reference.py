@@ -51,7 +51,9 @@ class ControllerGains:
     beta1_0: float = 1.0  # initial estimate of beta1 = 1/b1 (true value 2)
     beta2_0: float = 1.0
     beta_min: float = 0.1  # projection bounds on both estimates
-    beta_max: float = 3.5  # b*beta_max*c*T = 1.75 < 2 for b = 0.5, c = 100, T = 10 ms
+    # b*beta_max*c*T = 1.25: the ZOH bound is 2 (item 6), but the rig's encoder speed is the
+    # average over the last tick (half a tick late) and its yaw loop limit-cycles at 3.5.
+    beta_max: float = 2.5
 
     def __post_init__(self) -> None:
         if self.law not in LAWS:
