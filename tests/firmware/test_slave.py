@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import pytest
 
 from emulator.errors import ConfigError
@@ -16,6 +18,9 @@ from firmware.slave import (
     board_duty,
 )
 from firmware.slave_law import PWM_FULL_SCALE, torque_duty
+from hostplant.params import EncoderParams, MotorParams, PathSpec
+from hostplant.plant import Plant
+from hostplant.seam import Seam
 from protocol import frames as F
 from protocol.timing import BusTiming
 from tests.firmware.test_slave_rig import DISPATCH_LOW, R_ADDR, SlaveRig
@@ -236,3 +241,28 @@ def test_slave_status_method_matches_the_wire() -> None:
     rig.drive(4, 1.5)
     st_, _ = rig.status()
     assert rig.fw.status() == st_
+
+
+def test_slave_closed_with_dcmotor_plant_speed_is_the_wheel_mean_over_a_tick() -> None:
+    plant = Plant(seam=Seam(PathSpec()), actuator="dcmotor")
+    rig = SlaveRig(R_ADDR, F.LEFT_WHEEL_ADDR)
+    tick_s = TICK_CYCLES / rig.mcu.fcy_hz
+    thetas = [plant.state.theta1]
+    for m, c in zip(rig.mcus, plant.encoder_counts(), strict=True):
+        m.encoder.feed_position(c)
+    t = rig.tick_on[0] + 5000
+    for seq in range(20):
+        rig.advance(t)
+        rig.drive(seq, 0.5)
+        plant.set_duties(*(board_duty(m) for m in rig.mcus))
+        plant.advance(tick_s)
+        thetas.append(plant.state.theta1)
+        for m, c in zip(rig.mcus, plant.encoder_counts(), strict=True):
+            m.encoder.feed_position(c)
+        t += TICK_CYCLES
+    rig.advance(t)  # this tick measures the counts fed after the last plant step
+    st_, _ = rig.status()
+    mean = (thetas[-1] - thetas[-2]) / tick_s
+    one_count = 2 * math.pi / (EncoderParams().counts_per_motor_rev * MotorParams().gear_ratio)
+    assert mean > 0.3 and abs(st_.speed - mean) <= one_count / tick_s + F.SPEED.lsb
+    assert board_duty(rig.mcu) > 16 / PWM_FULL_SCALE  # back-EMF raises the duty above 0.5 N·m

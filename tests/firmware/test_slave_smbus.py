@@ -195,3 +195,20 @@ def test_slave_status_round_trip_at_both_bus_rates(bus_hz: int) -> None:
     rig.drive(11, 0.25)
     st_, done = rig.status()
     assert done.result.ok and (st_.seq, st_.duty) == (11, 8)
+
+
+def test_slave_driven_by_a_master_mcu_blocking_driver() -> None:
+    from emulator.pic18.device import PIC18F452
+
+    rig = SlaveRig()
+    master = PIC18F452(name="master")
+    master.mssp.bus = rig.bus
+    master.sfr.SSPADD = 99  # 100 kHz at 40 MHz
+    master.sfr.SSPCON1 = 0x28  # SSPEN, master mode
+    master.run_until(rig.now)
+    m = master.mssp
+    assert m.master_transfer(F.command_transaction(R_ADDR, F.Command(8, 1.0))).ok
+    assert m.master_transfer(F.latch_transaction(8)).ok
+    master.spend(2_000)
+    st_ = F.parse_status_result(m.master_transfer(F.status_request(R_ADDR)))
+    assert (st_.seq, st_.duty) == (8, 32)
