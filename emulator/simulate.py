@@ -17,7 +17,6 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from emulator.errors import UserError
 from emulator.progress import ProgressBar
 from emulator.runlog import (
     LOG_COLUMNS,
@@ -33,6 +32,7 @@ from firmware.reference import (
     ReferenceController,
     sampled_loop_gains,
 )
+from firmware.servo import torque_to_duty
 from hostplant.params import SensorParams
 from hostplant.plant import Plant
 from hostplant.seam import Seam
@@ -79,11 +79,6 @@ def tick_count(duration: float, tick: float) -> int:
 def _modes(cfg: Any) -> tuple[str, str]:
     sensor = cfg.run.sensor or DEFAULT_SENSOR
     actuator = cfg.run.actuator or DEFAULT_ACTUATOR
-    if actuator != "ideal":
-        raise UserError(
-            f"run.actuator: simulate drives the wheels with ideal torques; {actuator!r} needs the "
-            "servo slaves' torque-to-duty loop (use `wmr-rig run`)"
-        )
     return sensor, actuator
 
 
@@ -194,7 +189,13 @@ def run_simulation(
                     "rpm_left": w_left * RAD_S_TO_RPM,
                 }
             )
-            plant.set_torques(out.T1, out.T2)
+            if actuator == "ideal":
+                plant.set_torques(out.T1, out.T2)
+            else:  # the servo slaves' law in float64, with the true wheel speeds (no encoder)
+                plant.set_duties(
+                    torque_to_duty(out.T1, w_right, cfg.motor),
+                    torque_to_duty(out.T2, w_left, cfg.motor),
+                )
             plant.advance(tick)
             s_hat += v_r * tick
             bar.update(k + 1)

@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 
 from emulator.config import default_config
-from emulator.errors import UserError
 from emulator.runlog import read_log
 from emulator.simulate import AdcDecoder, measured_errors, run_simulation, tick_count
 from hostplant.params import PathSpec, Segment, SensorParams
@@ -214,7 +213,9 @@ def test_tick_count_paper_duration_keeps_last_tick() -> None:
     assert tick_count(0.03, 0.01) == 3
 
 
-def test_run_simulation_dcmotor_actuator_is_user_error(tmp_path: Path) -> None:
-    cfg = default_config().with_overrides(run={"actuator": "dcmotor", "duration": 0.1})
-    with pytest.raises(UserError, match="run.actuator"):
-        run_simulation(cfg, tmp_path, plots=False, progress=False)
+def test_run_simulation_dcmotor_actuator_drives_duties_and_moves(tmp_path: Path) -> None:
+    cfg = default_config().with_overrides(run={"actuator": "dcmotor", "duration": 1.0})
+    summary = run_simulation(cfg, tmp_path, plots=False, progress=False)
+    log = read_log(tmp_path / "log.csv")
+    assert summary["actuator"] == "dcmotor"
+    assert log["v"][-1] > 0.0 and abs(log["T1"]).max() > 0.0
