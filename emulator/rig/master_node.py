@@ -36,6 +36,8 @@ _LAW_TO_LOG = {
     "beta1_hat": "beta1_hat", "beta2_hat": "beta2_hat", "u1": "u1", "u2": "u2",
 }
 NAN = math.nan
+#: The master FixedLaw's RangeRecorder report, written into the run directory (docs/log-format.md).
+RANGES_FILE = "fixed_point_ranges.json"
 
 
 def build_master_firmware(cfg: RigConfig) -> object:
@@ -82,6 +84,8 @@ class MasterNode:
         self.busy_mark = 0
         self.bus_mark = 0
         self.retries = 0
+        self.ranges_path = out / RANGES_FILE
+        self.ranges_written = False
 
     def _record(self) -> list[float]:
         recs = self.fw.take_records()  # type: ignore[attr-defined]
@@ -128,9 +132,22 @@ class MasterNode:
         if callable(counters):
             for k, v in counters().items():
                 out[k] = int(v)
+        out.update(self._write_ranges())
         return out
 
+    def _write_ranges(self) -> dict[str, int]:
+        """Write the fixed law's range report (none for ``--controller float``); fx_ totals."""
+        recorder = getattr(getattr(self.fw, "law", None), "recorder", None)
+        if recorder is None:
+            return {}
+        from emulator.compare_ranges import write_ranges
+
+        self.ranges_written = True
+        return write_ranges(self.ranges_path, recorder.report())
+
     def close(self) -> None:
+        if not self.ranges_written:  # a run that ended before its stats request
+            self._write_ranges()
         self.bus.close()
         self.tracer.close(self.mcu.now)
 

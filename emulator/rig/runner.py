@@ -334,7 +334,9 @@ def _summary(
         "slave_r": stats.get("slave_r", {}),
         "slave_l": stats.get("slave_l", {}),
     }
-    summary["fixed_point"] = {k: v for k, v in master.items() if k.startswith("fx_")}
+    from emulator.compare_ranges import fixed_point_summary
+
+    summary["fixed_point"] = fixed_point_summary(out)  # the master node wrote the ranges file
     summary["realtime"] = pacer.summary()
     emulated = n_ticks * cfg.run.tick
     summary["speed"] = {
