@@ -75,6 +75,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     br = sub.add_parser("bridge-emulator", help="an emulated Bus Pirate on a pseudo-terminal")
     br.add_argument("--config", type=Path, help="TOML configuration file (default: built-in)")
+    br.add_argument(
+        "--no-slaves", action="store_true", help="an empty I2C bus: every address is NACKed"
+    )
     return parser
 
 

@@ -27,6 +27,7 @@ __all__ = ["BACKENDS", "BusTransfer", "CycleTiming", "I2CBus", "open_bus"]
 BACKENDS: Mapping[str, str] = MappingProxyType(
     {
         "virtual": "emulator.bus.virtual:VirtualBus",
+        "buspirate": "emulator.bus.buspirate:BusPirateBus",
     }
 )
 

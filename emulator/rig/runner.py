@@ -69,12 +69,27 @@ class Interrupted(RigError):
         self.exit_code = 128 + signum
 
 
+class _StopRequest:
+    """The signal a stop was asked with (None: keep running)."""
+
+    signum: int | None = None
+
+    def check(self) -> None:
+        if self.signum is not None:
+            raise Interrupted(self.signum)
+
+
 @contextmanager
-def _signals_raise() -> Iterator[None]:
-    """Turn SIGINT/SIGTERM into :class:`Interrupted` so the run can stop safely."""
+def _signals_raise() -> Iterator[_StopRequest]:
+    """SIGINT/SIGTERM ask the tick loop to stop between two requests, where a safe stop can
+    still talk to the master (raising inside a pending request would desynchronise the
+    channels); a second signal raises :class:`Interrupted` at once."""
+    stop = _StopRequest()
 
     def handler(signum: int, frame: FrameType | None) -> None:
-        raise Interrupted(signum)
+        if stop.signum is not None:
+            raise Interrupted(signum)
+        stop.signum = signum
 
     old = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
@@ -83,7 +98,7 @@ def _signals_raise() -> Iterator[None]:
     except ValueError:  # not the main thread: leave signals alone
         old = {}
     try:
-        yield
+        yield stop
     finally:
         for s, h in old.items():
             signal.signal(s, h)
@@ -162,7 +177,10 @@ def run_rig(
     fcy = cfg.mcu.fosc_hz // 4
     q = round(fcy * cfg.run.tick)
     n_ticks = int(math.floor(cfg.duration / cfg.run.tick + 1e-9))
-    nodes, peers = _specs(cfg, out)
+    from emulator.bridge_rig import ConductorSlaves, SlaveFault, fault_message, plan_bridged
+
+    bridged = plan_bridged(cfg, out)  # buspirate: probes the port first (a PortError exits 2)
+    nodes, peers = _specs(cfg, out) if bridged is None else (bridged.nodes, [])
     columns = LOG_COLUMNS + RIG_COLUMNS
     pacer = _Pacer(cfg.run.tick, realtime)
     mode = cfg.rig.mode
@@ -175,66 +193,78 @@ def run_rig(
     wall0 = time.perf_counter()
     stats: dict[str, dict[str, int]] = {}
     interrupted: Interrupted | None = None
-    conductor = Conductor(nodes, peers, mode=mode, quantum_cycles=q, cpus=cpus)
-    try:
-        with (
-            _signals_raise(),
-            LogWriter(out / "log.csv", columns) as log,
-            ProgressBar(n_ticks, label="rig", enabled=progress) as bar,
-        ):
-            try:
-                adc, enc, plant_vals = msg.decode_sense(conductor.call("plant", b"I"))
-                # Quantum 0: the MCUs boot; the plant waits.
-                conductor.call("master", msg.encode_tick(q, adc))
-                conductor.broadcast({s: msg.encode_advance(q) for s in SLAVES})
-                duties = [0.0, 0.0]
-                pacer.start()
-                for k in range(n_ticks):
-                    start, end = (k + 1) * q, (k + 2) * q
-                    conductor.broadcast(
-                        {
-                            "slave_r": msg.encode_feed(start, enc[0]),
-                            "slave_l": msg.encode_feed(start, enc[1]),
-                        }
-                    )
-                    rec_raw = conductor.call("master", msg.encode_tick(end, adc))
-                    rec = dict(zip(MASTER_FIELDS, msg.decode_record(rec_raw, len(MASTER_FIELDS)),
-                                   strict=True))
-                    adv = conductor.broadcast({s: msg.encode_advance(end) for s in SLAVES})
-                    busy_r, sched_r = msg.decode_slave_advance_reply(adv["slave_r"])
-                    busy_l, sched_l = msg.decode_slave_advance_reply(adv["slave_l"])
-                    row = _row(k, plant_vals, adc, enc, rec, duties, q, busy_r, busy_l)
-                    loads["master"].append(row["cpu_master"])
-                    loads["slave_r"].append(row["cpu_slave_r"])
-                    loads["slave_l"].append(row["cpu_slave_l"])
-                    bus_util.append(row["bus_util"])
-                    log.write(row)
-                    if sched_r:
-                        duties[0] = sched_r[-1][1]
-                    if sched_l:
-                        duties[1] = sched_l[-1][1]
-                    adc, enc, plant_vals = msg.decode_sense(
-                        conductor.call("plant", msg.encode_plant_advance(end, sched_r, sched_l))
-                    )
-                    bar.update(k + 1)
-                    pacer.wait(k + 1)
-            except Interrupted as exc:
-                interrupted = exc
-                _safe_stop(conductor)
-            for name in ("master", "slave_r", "slave_l", "plant"):
-                stats[name] = msg.decode_stats(conductor.call(name, msg.OP_STATS))
-    finally:
-        conductor.close()
+    fault: SlaveFault | None = None
+    with _signals_raise() as stop_request:
+        try:
+            conductor = Conductor(nodes, peers, mode=mode, quantum_cycles=q, cpus=cpus)
+        except BaseException:
+            if bridged is not None:
+                bridged.slaves.close()
+            raise
+        slaves = ConductorSlaves(conductor) if bridged is None else bridged.slaves
+        try:
+            with (
+                LogWriter(out / "log.csv", columns) as log,
+                ProgressBar(n_ticks, label="rig", enabled=progress) as bar,
+            ):
+                try:
+                    adc, enc, plant_vals = msg.decode_sense(conductor.call("plant", b"I"))
+                    # Quantum 0: the MCUs boot; the plant waits.
+                    conductor.call("master", msg.encode_tick(q, adc))
+                    slaves.advance(q, None)
+                    duties = [0.0, 0.0]
+                    pacer.start()
+                    for k in range(n_ticks):
+                        stop_request.check()
+                        start, end = (k + 1) * q, (k + 2) * q
+                        slaves.feed(start, enc)
+                        rec_raw = conductor.call("master", msg.encode_tick(end, adc))
+                        rec = dict(
+                            zip(MASTER_FIELDS, msg.decode_record(rec_raw, len(MASTER_FIELDS)),
+                                strict=True)
+                        )
+                        busy_r, sched_r, busy_l, sched_l = slaves.advance(end, rec)
+                        row = _row(k, plant_vals, adc, enc, rec, duties, q, busy_r, busy_l)
+                        loads["master"].append(row["cpu_master"])
+                        loads["slave_r"].append(row["cpu_slave_r"])
+                        loads["slave_l"].append(row["cpu_slave_l"])
+                        bus_util.append(row["bus_util"])
+                        log.write(row)
+                        if sched_r:
+                            duties[0] = sched_r[-1][1]
+                        if sched_l:
+                            duties[1] = sched_l[-1][1]
+                        adc, enc, plant_vals = msg.decode_sense(
+                            conductor.call("plant", msg.encode_plant_advance(end, sched_r, sched_l))
+                        )
+                        bar.update(k + 1)
+                        if rec["fault"] == 1.0:  # retried once, zero torque sent, latched
+                            master = msg.decode_stats(conductor.call("master", msg.OP_STATS))
+                            fault = SlaveFault(fault_message(cfg, master))
+                            break
+                        pacer.wait(k + 1)
+                    stop_request.check()
+                except Interrupted as exc:
+                    interrupted = exc
+                    _safe_stop(conductor)
+                for name in ("master", "plant"):
+                    stats[name] = msg.decode_stats(conductor.call(name, msg.OP_STATS))
+                stats.update(slaves.stats())
+        finally:
+            slaves.close()
+            conductor.close()
     wall = time.perf_counter() - wall0
     summary = _summary(cfg, out, loads, bus_util, stats, pacer, wall, n_ticks)
     write_summary(out / "summary.json", summary)
-    if plots and interrupted is None:
+    if plots and interrupted is None and fault is None:
         from emulator.plots import make_plots
 
         summary["plots"] = [p.name for p in make_plots(out / "log.csv", out)]
         write_summary(out / "summary.json", summary)
     if interrupted is not None:
         raise interrupted
+    if fault is not None:
+        raise fault
     return summary
 
 

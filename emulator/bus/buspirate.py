@@ -1,0 +1,350 @@
+"""A Bus Pirate v3/v4 on a serial port as the master's I2C bus (binary I2C mode).
+
+URL grammar::
+
+    buspirate:PORT[?option=value[&option=value...]]
+
+    PORT     a device path (/dev/ttyUSB0, /dev/pts/3) or a pyserial URL (socket://host:7000,
+             rfc2217://host:7000); pyserial's own ?options cannot be given after PORT
+    baud     serial rate, default 115200
+    timeout  seconds: the whole handshake, and each reply during a run, default 1.0
+    power    0|1: switch the Bus Pirate's 3.3 V / 5 V supplies on, default 0
+    pullups  0|1: switch its on-board pull-ups on (they need a voltage on Vpu), default 0
+    chunk    1..16 data bytes per bulk write, default 16 (1: byte-exact after a data NACK)
+    bridge   auto|off: look for an emulated bridge's advertisement for PORT, default auto
+    stretch  0|1: with an emulated bridge, charge the slaves' clock stretching it reports over
+             its control socket, default 1 (0: behave as with a real Bus Pirate)
+
+Why the shape: the base class validates, times and traces; this backend only turns each
+:class:`~protocol.transaction.Transaction` into the Bus Pirate's bytes with the pure plans of
+``protocol/buspirate.py`` and sends them. The bytes on the I2C wire are the ones the virtual bus
+carries. With a real Bus Pirate the stretch map is empty: it cannot report clock stretching, so
+the master's virtual clock charges each transaction its unstretched duration (the real wire time
+is longer by the slaves' stretch, typically tens of microseconds per transaction).
+
+When ``wmr-rig bridge-emulator`` advertises PORT (``emulator/bridge_link.py``), this backend tells
+it the virtual start cycle of each transaction over its control socket just before writing the
+transaction's serial bytes, so the emulated slaves see the bytes at the right cycles, and after
+it asks for the stretch the emulated slaves applied (``stretch=1``), so an emulated-bridge run is
+cycle-identical to the virtual bus. A real Bus Pirate gets only serial bytes.
+
+Faults: a missing or busy port, or no handshake answer within ``timeout``, raise
+:class:`~emulator.errors.PortError` (exit 2). A port that fails or stops answering mid-run raises
+:class:`SerialLinkLost`, a plain :class:`~emulator.errors.RigError` (exit 1) and deliberately not
+a ``BusError``: the master firmware retries bus errors, but a vanished link is not a bus error.
+pyserial is imported only when a port is opened (``protocol/`` stays pure).
+"""
+
+from __future__ import annotations
+
+import errno
+import time
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Protocol
+from urllib.parse import parse_qsl
+
+from emulator.bus.base import I2CBus, StretchCycles
+from emulator.errors import ConfigError, PortError, RigError
+from protocol import buspirate as bp
+from protocol.errors import ProtocolError
+from protocol.timing import BusTiming
+from protocol.transaction import Transaction, TransactionResult
+
+if TYPE_CHECKING:
+    from emulator.bridge_link import BridgeClient
+    from emulator.trace import BusTracer
+
+URL_GRAMMAR = (
+    "buspirate:PORT[?baud=115200&timeout=1.0&power=0|1&pullups=0|1&chunk=1..16&bridge=auto|off&stretch=0|1]"
+)
+DEFAULT_BAUD = 115_200
+DEFAULT_TIMEOUT_S = 1.0
+#: Read timeout of one try while waiting for BBIO1 (a terminal-mode Bus Pirate stays silent
+#: until the 20th 0x00, so each try must be short for the handshake to fit in ``timeout``).
+HANDSHAKE_TRY_S = 0.02
+EXIT_TIMEOUT_S = 0.1
+BOOL_VALUES = {"0": False, "1": True, "false": False, "true": True, "no": False, "yes": True}
+BRIDGE_MODES = ("auto", "off")
+
+
+class SerialLinkLost(RigError):
+    """The serial link failed or stopped answering during a run (exit 1)."""
+
+
+class SerialPort(Protocol):
+    """The part of ``serial.Serial`` this backend uses (tests inject a fake)."""
+
+    timeout: float | None
+
+    def write(self, data: bytes) -> int | None: ...
+
+    def read(self, size: int) -> bytes: ...
+
+    def reset_input_buffer(self) -> None: ...
+
+    def close(self) -> None: ...
+
+
+@dataclass(frozen=True, slots=True)
+class PortOptions:
+    """The parsed ``buspirate:`` URL."""
+
+    port: str
+    baud: int = DEFAULT_BAUD
+    timeout: float = DEFAULT_TIMEOUT_S
+    power: bool = False
+    pullups: bool = False
+    chunk: int = bp.BULK_MAX
+    bridge: str = "auto"
+    stretch: bool = True
+
+    @property
+    def url(self) -> str:
+        return f"buspirate:{self.port}"
+
+
+def _bad(what: str) -> ConfigError:
+    return ConfigError(f"bus url: {what}; grammar: {URL_GRAMMAR}")
+
+
+def _bool(key: str, value: str) -> bool:
+    if value.lower() not in BOOL_VALUES:
+        raise _bad(f"{key}={value!r} is not 0 or 1")
+    return BOOL_VALUES[value.lower()]
+
+
+def parse_url(rest: str) -> PortOptions:
+    """Parse what follows ``buspirate:``; unknown or bad options raise ConfigError."""
+    port, _, query = rest.partition("?")
+    if not port or port == "//":
+        raise _bad("PORT is missing")
+    if port.startswith("loop://"):
+        raise _bad("loop:// echoes the bytes back and cannot be a Bus Pirate")
+    opts: dict[str, Any] = {}
+    try:
+        pairs = parse_qsl(query, keep_blank_values=True, strict_parsing=bool(query))
+    except ValueError:
+        raise _bad(f"cannot read the options {query!r}") from None
+    for key, value in pairs:
+        if key in opts:
+            raise _bad(f"option {key!r} given twice")
+        try:
+            if key == "baud":
+                opts[key] = int(value)
+                if opts[key] <= 0:
+                    raise ValueError
+            elif key == "timeout":
+                opts[key] = float(value)
+                if not opts[key] > 0:
+                    raise ValueError
+            elif key in ("power", "pullups", "stretch"):
+                opts[key] = _bool(key, value)
+            elif key == "chunk":
+                opts[key] = int(value)
+                if not 1 <= opts[key] <= bp.BULK_MAX:
+                    raise ValueError
+            elif key == "bridge":
+                if value not in BRIDGE_MODES:
+                    raise ValueError
+                opts[key] = value
+            else:
+                raise _bad(f"unknown option {key!r}")
+        except ValueError:
+            raise _bad(f"bad value {key}={value!r}") from None
+    return PortOptions(port, **opts)
+
+
+def open_serial(opts: PortOptions) -> SerialPort:
+    """Open PORT exclusively; a missing or busy port is a PortError naming it."""
+    import serial  # lazy: only a Bus Pirate run needs pyserial
+
+    try:
+        port: SerialPort = serial.serial_for_url(
+            opts.port, baudrate=opts.baud, timeout=opts.timeout, exclusive=True
+        )
+    except serial.SerialException as exc:
+        text = str(exc)
+        code = getattr(exc, "errno", None)
+        if "lock" in text.lower() or code in (errno.EBUSY, errno.EAGAIN, errno.EWOULDBLOCK):
+            raise PortError(f"{opts.url}: port is busy (another program has it open)") from None
+        if code == errno.ENOENT or "No such file" in text:
+            raise PortError(f"{opts.url}: no such port") from None
+        raise PortError(f"{opts.url}: cannot open the port: {text}") from None
+    except (OSError, ValueError) as exc:
+        raise PortError(f"{opts.url}: cannot open the port: {exc}") from None
+    return port
+
+
+class _Link:
+    """Runs the plans' steps on a port: every fault becomes one error naming the port."""
+
+    def __init__(self, port: SerialPort, opts: PortOptions) -> None:
+        self.port = port
+        self.opts = opts
+
+    def _io(self, data: bytes, size: int, timeout: float) -> bytes:
+        try:
+            self.port.timeout = timeout
+            if data:
+                self.port.write(data)
+            return bytes(self.port.read(size)) if size else b""
+        except Exception as exc:  # serial.SerialException, OSError: the device went away
+            if isinstance(exc, RigError):
+                raise
+            raise SerialLinkLost(f"{self.opts.url}: serial link lost ({exc})") from None
+
+    def handshake(self, *, bus_hz: int) -> None:
+        """Enter binary I2C mode within ``timeout`` or raise PortError (not a Bus Pirate)."""
+        deadline = time.monotonic() + self.opts.timeout
+
+        def exchange(step: bp.Step) -> bytes:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise PortError(
+                    f"{self.opts.url}: no Bus Pirate handshake answer within {self.opts.timeout} s"
+                )
+            if step.exact:
+                got = self._io(step.send, step.reply_len, left)
+                if len(got) < step.reply_len:
+                    raise PortError(f"{self.opts.url}: no answer to {step.what} during handshake")
+                return got
+            return self._io(step.send, step.reply_len, min(HANDSHAKE_TRY_S, left))
+
+        try:
+            self.port.reset_input_buffer()
+            bp.run_plan(
+                bp.enter_i2c_plan(bus_hz=bus_hz, power=self.opts.power, pullups=self.opts.pullups),
+                exchange,
+            )
+        except SerialLinkLost as exc:
+            raise PortError(str(exc)) from None
+        except ProtocolError as exc:
+            raise PortError(f"{self.opts.url}: not a Bus Pirate in binary mode: {exc}") from None
+
+    def exchange(self, step: bp.Step) -> bytes:
+        got = self._io(step.send, step.reply_len, self.opts.timeout)
+        if step.exact and len(got) < step.reply_len:
+            raise SerialLinkLost(
+                f"{self.opts.url}: no reply to {step.what or 'a command'} within "
+                f"{self.opts.timeout} s (device gone or hung)"
+            )
+        return got
+
+    def leave(self) -> None:
+        """Best effort back to the user terminal, so the device is left as found."""
+        try:
+            self.port.timeout = EXIT_TIMEOUT_S
+            self.port.write(bytes([bp.BBIO_RESET, bp.BBIO_HW_RESET]))
+            self.port.read(len(bp.BBIO_ID) + 1)
+        except Exception:  # closing after a fault: nothing more to report
+            pass
+
+
+class BusPirateBus(I2CBus):
+    """I2C through a Bus Pirate; see the module docstring for the URL grammar and faults."""
+
+    URL_GRAMMAR = URL_GRAMMAR
+
+    def __init__(
+        self,
+        port: SerialPort,
+        opts: PortOptions,
+        *,
+        timing: BusTiming,
+        fosc_hz: int,
+        tracer: BusTracer | None = None,
+        bridge: BridgeClient | None = None,
+    ) -> None:
+        if timing.bus_hz not in bp.SPEED_CODES:
+            raise ConfigError(
+                f"bus.hz: {timing.bus_hz} Hz is not a Bus Pirate rate "
+                f"({', '.join(str(hz) for hz in sorted(bp.SPEED_CODES))})"
+            )
+        super().__init__(timing=timing, fosc_hz=fosc_hz, tracer=tracer)
+        self.opts = opts
+        self.bridge = bridge
+        self._link = _Link(port, opts)
+        try:
+            self._link.handshake(bus_hz=timing.bus_hz)
+        except BaseException:
+            port.close()
+            raise
+
+    @classmethod
+    def from_url(
+        cls,
+        rest: str,
+        *,
+        timing: BusTiming,
+        fosc_hz: int,
+        tracer: BusTracer | None = None,
+        options: dict[str, object],
+    ) -> BusPirateBus:
+        """Parse the URL, connect to an advertised emulated bridge, open the port, handshake."""
+        if options:
+            raise _bad(f"unknown keyword options {', '.join(sorted(options))}")
+        opts = parse_url(rest)
+        bridge = None
+        if opts.bridge == "auto":
+            from emulator.bridge_link import connect_bridge
+
+            bridge = connect_bridge(opts.port)
+        port = open_serial(opts)
+        try:
+            return cls(port, opts, timing=timing, fosc_hz=fosc_hz, tracer=tracer, bridge=bridge)
+        except BaseException:
+            if bridge is not None:
+                bridge.close()
+            raise
+
+    def _transfer(self, txn: Transaction, at_cycle: int) -> tuple[TransactionResult, StretchCycles]:
+        if self.bridge is not None:
+            try:
+                self.bridge.announce(at_cycle)
+            except RigError as exc:
+                raise SerialLinkLost(f"{self.opts.url}: {exc}") from None
+        plan = bp.transaction_plan(txn, chunk=self.opts.chunk)
+        try:
+            result = bp.run_plan(plan, self._link.exchange)
+        except ProtocolError as exc:
+            raise SerialLinkLost(f"{self.opts.url}: unexpected reply: {exc}") from None
+        if self.bridge is None or not self.opts.stretch:
+            return result, {}
+        try:
+            return result, self.bridge.stretch()
+        except RigError as exc:
+            raise SerialLinkLost(f"{self.opts.url}: {exc}") from None
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        super().close()
+        self._link.leave()
+        try:
+            self._link.port.close()
+        except Exception:
+            pass
+        if self.bridge is not None:
+            self.bridge.close()
+
+
+def probe_port(url: str, *, bus_hz: int) -> PortOptions:
+    """Check a ``buspirate:`` URL before a run starts: options, port, handshake (PortError).
+
+    Why: the master runs in a child process, whose errors reach the user as node failures
+    (exit 1); a user mistake must be reported as such (exit 2) by the main process.
+    """
+    _, _, rest = url.partition(":")
+    opts = parse_url(rest)
+    if bus_hz not in bp.SPEED_CODES:
+        raise ConfigError(f"bus.hz: {bus_hz} Hz is not a Bus Pirate rate")
+    port = open_serial(opts)
+    link = _Link(port, opts)
+    try:
+        link.handshake(bus_hz=bus_hz)  # left in binary I2C mode: the run's handshake is quick
+    finally:
+        try:
+            port.close()
+        except Exception:
+            pass
+    return opts
