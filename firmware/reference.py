@@ -44,15 +44,17 @@ class ControllerGains:
     k1: float = 2.0  # 1/s, along-track error gain
     k2: float = 1000.0  # 1/m^2, lateral error gain (natural frequency v_r*sqrt(k2))
     k3: float = 0.47  # 1/s, heading gain = 2 v_r sqrt(k2): critical damping at v_r = 7.5 mm/s
-    c1: float = 100.0  # 1/s, velocity loop (paper)
-    c2: float = 100.0  # 1/s, yaw-rate loop (paper)
+    # 1/s, velocity and yaw-rate loops. The paper's 100 is dead-beat under a pure ZOH, but the
+    # firmware rig acts about one tick late (tick-averaged encoder speed + the latch ~4 ms into
+    # the tick) and then limit-cycles at the torque limit; 40 keeps b*beta*c*T <= 0.5.
+    c1: float = 40.0
+    c2: float = 40.0
     gamma1: float = 10.0  # adaptation gain (paper)
     gamma2: float = 10.0
     beta1_0: float = 1.0  # initial estimate of beta1 = 1/b1 (true value 2)
     beta2_0: float = 1.0
     beta_min: float = 0.1  # projection bounds on both estimates
-    # b*beta_max*c*T = 1.25: the ZOH bound is 2 (item 6), but the rig's encoder speed is the
-    # average over the last tick (half a tick late) and its yaw loop limit-cycles at 3.5.
+    # b*beta_max*c*T = 0.5 (ZOH bound 2, paper-notes item 6; about 1 with one tick of delay).
     beta_max: float = 2.5
 
     def __post_init__(self) -> None:

@@ -87,7 +87,7 @@ def test_run_simulation_log_reference_moves_per_eq9(short_run) -> None:
 
 def test_run_simulation_log_control_follows_corrected_law_to_roundoff(short_run) -> None:
     L = read_log(short_run[0] / "log.csv")
-    k1, k2, k3, c1, c2, g1, g2, l, v_r = 2.0, 1000.0, 0.47, 100.0, 100.0, 10.0, 10.0, 0.24, 0.0075
+    k1, k2, k3, c1, c2, g1, g2, l, v_r = 2.0, 1000.0, 0.47, 40.0, 40.0, 10.0, 10.0, 0.24, 0.0075
     e1, e2, e3, v, w = L["e1_meas"], L["e2_meas"], L["e3_meas"], L["v_meas"], L["omega_meas"]
     np.testing.assert_allclose(v, L["v"], rtol=1e-12, atol=1e-17)  # exact wheel speeds (6)
     np.testing.assert_allclose(w, L["omega"], rtol=1e-12, atol=1e-16)

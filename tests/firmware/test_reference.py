@@ -237,5 +237,5 @@ def test_controller_gains_invalid_value_raises_config_error_naming_key(change, k
 
 def test_sampled_loop_gains_defaults_below_stability_limit() -> None:
     g1, g2 = sampled_loop_gains(ControllerGains(), B1, B2, 0.01)
-    assert g1 == pytest.approx(1.25) and g2 == pytest.approx(1.25)
+    assert g1 == pytest.approx(0.5) and g2 == pytest.approx(0.5)
     assert max(g1, g2) < 2.0
