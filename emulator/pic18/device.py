@@ -136,12 +136,18 @@ class PIC18F452:
     def spend(self, cycles: int) -> None:
         """The code now running is busy for ``cycles``; events and ISRs falling due meanwhile
         run at their cycle and lengthen the elapsed time by what they spend."""
+        s = self.sched
+        end = s.now + cycles
+        if end < s.next_cycle and cycles >= 0 and not self._irq_dirty:
+            # Hot path (~1000 calls per tick): no event falls due and no flag changed.
+            s.now = end
+            self.busy_cycles += cycles
+            return
         if cycles < 0:
             raise ValueError(f"cycles: {cycles} must be >= 0")
         self.busy_cycles += cycles
         if self._irq_dirty:
             self._check()
-        s = self.sched
         end = s.now + cycles
         while s.next_cycle <= end:
             rest = end - s.next_cycle
@@ -235,6 +241,8 @@ class PIC18F452:
         self._irq_dirty = False
         pending = self.irq.pending
         level = pending()
+        if not level:
+            return
         storm = 0
         while level:
             storm += 1

@@ -71,6 +71,11 @@ class InterruptController:
         ic = self._intcon.raw
         if not ic & GIE_MASK:
             return NONE
+        if not (ic & (ic >> _INTCON_ENABLE_SHIFT) & _INTCON_FLAGS
+                or self._pir1.raw & self._pie1.raw or self._pir2.raw & self._pie2.raw):
+            ic3 = self._intcon3.raw
+            if not ic3 & (ic3 >> _INTCON3_ENABLE_SHIFT) & _INTCON3_FLAGS:
+                return NONE  # the common case: no flag is both set and enabled
         ch, cl, ph, pl = self._sources()
         if not self._rcon.raw & IPEN_MASK:
             if ch or cl or ((ph or pl) and ic & PEIE_MASK):

@@ -228,19 +228,23 @@ def _make_bits_view(register: Register) -> Any:
     """A tiny class whose properties are this register's fields (``PIR1bits.SSPIF``)."""
     setters: dict[str, Callable[[int], None]] = {}
     ns: dict[str, Any] = {"__slots__": ()}
-    read = register.read
     write = register.write
+    rmask = register._rmask
     for f in register.fields.values():
         pos, fmask, mask = f.pos, (1 << f.width) - 1, f.mask
 
+        # ``register.read()`` inlined (the hot path of every ISR): a read hook, if attached
+        # later by a peripheral, is still honoured on every access.
         def getter(_self: object, _p: int = pos, _m: int = fmask) -> int:
-            return (read() >> _p) & _m
+            h = register.read_hook
+            return ((register.raw & rmask if h is None else h()) >> _p) & _m
 
         def setter(v: int, _p: int = pos, _m: int = fmask, _k: int = REG_MASK & ~mask,
                    _n: str = f.name) -> None:
             if not 0 <= v <= _m:
                 raise ValueError(f"{register.name}.{_n}: {v!r} does not fit the field")
-            write((read() & _k) | (v << _p))
+            h = register.read_hook
+            write(((register.raw & rmask if h is None else h()) & _k) | (v << _p))
 
         ns[f.name] = property(getter)
         setters[f.name] = setter

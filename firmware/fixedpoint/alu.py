@@ -103,13 +103,17 @@ def _widen_cost(from_bytes: int, to_bytes: int) -> int:
 class Alu:
     """Fixed-point operations that charge their PIC18 cycles to ``sink``."""
 
-    __slots__ = ("sink", "recorder", "_spend", "_bam")
+    __slots__ = ("sink", "recorder", "_spend", "_bam", "_mul_plan")
 
     def __init__(self, sink: CycleSink | None = None, recorder: RangeRecorder | None = None):
         self.sink: CycleSink = sink if sink is not None else CycleCounter()
         self.recorder = recorder
         self._spend = self.sink.spend
         self._bam: dict[Q, tuple[int, int, int]] = {}
+        #: (id fa, id fb, id fout, mode) -> (fa, fb, fout, shift, cost): a law uses a handful of
+        #: format triples, so the cost is computed once per triple (the objects are kept and
+        #: compared by identity, so a reused id can never pick a stale entry).
+        self._mul_plan: dict[tuple[int, int, int, Overflow], tuple[Q, Q, Q, int, int]] = {}
 
     # -- bookkeeping ---------------------------------------------------------------------------
 
@@ -163,6 +167,19 @@ class Alu:
             name: str | None = None) -> int:
         """a * b into ``fout``: exact product (16x16->32 or 32x32->64), dropped fraction bits
         rounded half up, then saturated or wrapped to ``fout``."""
+        plan = self._mul_plan.get((id(fa), id(fb), id(fout), mode))
+        if plan is not None and plan[0] is fa and plan[1] is fb and plan[2] is fout:
+            shift = plan[3]
+            self._spend(plan[4])
+            return self._fit(shr_round(a * b, shift), fout, mode, name)
+        shift, cost = self._mul_cost(fa, fb, fout, mode)
+        self._mul_plan[(id(fa), id(fb), id(fout), mode)] = (fa, fb, fout, shift, cost)
+        self._spend(cost)
+        return self._fit(shr_round(a * b, shift), fout, mode, name)
+
+    @staticmethod
+    def _mul_cost(fa: Q, fb: Q, fout: Q, mode: Overflow) -> tuple[int, int]:
+        """(shift, cycles) of :meth:`mul` for these formats."""
         shift = fa.frac_bits + fb.frac_bits - fout.frac_bits
         if shift < 0:
             raise ValueError(f"fout: {fout} has more fraction bits than {fa} * {fb} produces")
@@ -179,8 +196,7 @@ class Alu:
             cost += _add_const_cost(pbytes)  # + 1 << (shift - 1)
             cost += costs.asr_cycles(pbytes, shift)
         cost += _narrow_cost(pbytes, fout.nbytes, mode) + costs.marshal(fout.nbytes)
-        self._spend(cost)
-        return self._fit(shr_round(a * b, shift), fout, mode, name)
+        return shift, cost
 
     def convert(self, x: int, src: Q, dst: Q, *, mode: Overflow = SAT,
                 name: str | None = None) -> int:

@@ -35,7 +35,7 @@ class RangeRecorder:
         st = self._vars.get(name)
         if st is None:
             st = self._vars[name] = VarStats(fmt)
-        elif st.fmt != fmt:
+        elif st.fmt is not fmt and st.fmt != fmt:
             raise ValueError(f"{name}: recorded as {st.fmt}, now reported as {fmt}")
         return st
 
