@@ -150,12 +150,17 @@ Why they differ (the float rig and the simulation run the same float64 law on th
 - **Latency.** simulate applies the torque computed from the state at t_k over [t_k, t_k + 10 ms);
   the rig's master samples at the tick, talks to both slaves over I2C and latches the torque about
   4 ms into the tick, and the slaves apply it at their next PWM update. A positive best lag above
-  means the rig's signal trails the simulation's.
+  means the rig's signal trails the simulation's; a lag at the search edge (">=") means the
+  trajectories differ by more than a delay.
 - **Speed measurement.** simulate gives the law the true wheel speeds at t_k; the rig's slaves
   report the encoder speed averaged over the *last* tick (quantised to whole counts, ≈48 counts
   per tick at v_r), i.e. the speed ~5 ms old, with a count of jitter. The `v_meas − v` and
   `omega_meas − omega` rows show it; with c1 = c2 = 100 the speed loop amplifies it, which is why
   the rig's torques chatter (and saturate at the wire's ±32 N·m) where simulate's do not.
+- **Adaptation.** β̂ integrates γ·ṽ·α1 and γ·ω̃·α2 every tick; the rig's chattering ṽ, ω̃ pump
+  the estimates (β̂2 to its projection bound within the first fraction of a second, β̂1 upward
+  for the whole run) while simulate's stay near their first values, so the loop gains differ
+  and with them the transients of e1..e3.
 - **ADC quantisation** is the same in both (same counts, same decode): the `e*_meas − e*` rows are
   equal in kind, different only because the trajectories differ.
 - **The motor.** With `actuator dcmotor` the slave's servo converts torque to duty with its own

@@ -41,6 +41,8 @@ DIVERGED_M = 0.025
 MM_PER_M = 1e3
 DEG_PER_RAD = 180.0 / math.pi
 PNG_NAME = "word_length_sensitivity.png"
+#: Floor of the log-scale estimate-difference panel (equal estimates plot here).
+BETA_FLOOR = 1e-6
 
 
 @dataclass(frozen=True, slots=True)
@@ -222,7 +224,9 @@ def plot_sweep(points: Sequence[SweepPoint], out_png: Path) -> Path:
     fig, grid = plt.subplots(2, 2, figsize=(10.0, 6.4))
     axes = grid.ravel()
     metrics = (("rms_e2_mm", "RMS e2, last 30 s [mm]"), ("rms_e3_deg", "RMS e3, last 30 s [deg]"),
-               ("beta1_final", "final β̂1"), ("converged_after_s", "converged after [s]"))
+               ("beta2_final", "|final β̂2 − float's| (adaptation)"),
+               ("converged_after_s", "converged after [s]"))
+    ref_beta2 = base["float"].beta2_final if "float" in base else None
     groups = list(dict.fromkeys(p.group for p in points if p.frac_bits is not None))
     for ax, (attr, label) in zip(axes, metrics, strict=True):
         for i, g in enumerate(groups):
@@ -231,14 +235,16 @@ def plot_sweep(points: Sequence[SweepPoint], out_png: Path) -> Path:
             pts += [(default - p.frac_bits, getattr(p, attr)) for p in points
                     if p.group == g and p.frac_bits is not None]
             pts = [(x, y) for x, y in sorted(pts) if y is not None and math.isfinite(y)]
+            if attr == "beta2_final" and ref_beta2 is not None:
+                pts = [(x, max(BETA_FLOOR, abs(y - ref_beta2))) for x, y in pts]
             if pts:
                 xs, ys = zip(*pts, strict=True)
                 ax.plot(xs, ys, "o-", color=f"C{i}", markersize=3, linewidth=1.0,
                         label=f"{g} (default {default})")
-        fl = getattr(base.get("float"), attr, None) if "float" in base else None
+        fl = getattr(base.get("float"), attr, None) if attr != "beta2_final" else None
         if fl is not None and math.isfinite(fl):
             ax.axhline(fl, color="k", linestyle=":", linewidth=0.8, label="float64")
-        if attr.startswith("rms"):
+        if attr.startswith("rms") or attr == "beta2_final":
             ax.set_yscale("log")
         ax.set_xlabel("fraction bits removed from the default")
         ax.set_ylabel(label, fontsize="small")
