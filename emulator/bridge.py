@@ -19,11 +19,13 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import select
 import selectors
 import signal
 import socket
 import sys
 import termios
+import time
 import tty
 from pathlib import Path
 from types import FrameType
@@ -33,7 +35,6 @@ from emulator.bridge_link import (
     BRIDGE_TARGET,
     OP_NEXT,
     OP_RESET,
-    OP_STRETCH,
     advert_dir,
     advert_path,
     decode_next,
@@ -45,9 +46,13 @@ from emulator.lockstep.channel import ChannelClosed, FrameChannel
 from emulator.lockstep.node import one_line
 from emulator.lockstep.wire import ErrorCode, Kind, encode_error, encode_stretch
 from emulator.rig import messages as msg
-from protocol.buspirate import BusPirateDevice
+from protocol.buspirate import CMD_START, BusPirateDevice, Mode
 
 READ_CHUNK = 4096
+#: How long a transaction's serial bytes wait for their announce on the control socket.
+ANNOUNCE_WAIT_S = 0.5
+_START = bytes([CMD_START])
+_TRACE = bool(os.environ.get("WMR_BRIDGE_TRACE"))  # every serial and control exchange, stderr
 SLAVE_NAMES = {"slave_r": "right", "slave_l": "left"}
 
 
@@ -75,6 +80,8 @@ class Bridge:
 
     def __init__(self, cfg: Any, *, slaves: bool = True) -> None:
         self.with_slaves = slaves
+        self._pending: FrameChannel | None = None  # the announce awaiting its STOP
+        self._announcer: FrameChannel | None = None  # the channel that announces transactions
         self.device: BusPirateDevice | None = None
         self._build(cfg)
         self.device = BusPirateDevice(self.ops, strict=False)
@@ -106,10 +113,19 @@ class Bridge:
             else {}
         )
         self.ops = SlaveBusOps(
-            list(self.nodes.values()), fosc_hz=cfg.mcu.fosc_hz, bus_hz=self._bus_hz
+            list(self.nodes.values()),
+            fosc_hz=cfg.mcu.fosc_hz,
+            bus_hz=self._bus_hz,
+            on_stop=self._answer_pending,
         )
         if self.device is not None:
             self.device.ops = self.ops
+
+    def _answer_pending(self) -> None:
+        """Reply to the announce of the transaction that just ended: its stretch map."""
+        ch, self._pending = self._pending, None
+        if ch is not None and not ch.closed:
+            ch.try_send(Kind.PEER_REPLY, encode_stretch(self.ops.take_stretch()))
 
     def _bus_hz(self) -> int:
         return self.device.bus_hz if self.device is not None else self.cfg.bus.hz
@@ -123,7 +139,10 @@ class Bridge:
         except OSError:  # EIO: no slave side open (cannot happen while we hold it)
             return
         assert self.device is not None
+        self._await_announce(data)
         reply = self.device.feed(data)
+        if _TRACE:
+            print(f"pty {data.hex()} -> {reply.hex()} {self.device.mode}", file=sys.stderr)
         view = memoryview(reply)
         while view:
             try:
@@ -133,14 +152,36 @@ class Bridge:
                 continue
             view = view[n:]
 
+    def _await_announce(self, data: bytes) -> None:
+        """A new transaction's bytes overtook its announce: read the announcer's channel first.
+
+        Why: the master sends the announce before the serial bytes, but the two paths are not
+        ordered with each other once inside the kernel; waiting here restores the order.
+        """
+        ch = self._announcer
+        if ch is None or ch.closed or self._pending is not None:
+            return
+        if self.device is None or self.device.mode is not Mode.I2C or data[:1] != _START:
+            return
+        if self.ops.in_transaction:
+            return
+        deadline = time.monotonic() + ANNOUNCE_WAIT_S
+        while self._pending is None and not ch.closed:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return  # the announcer stopped announcing (bridge=... changed): go on
+            ready, _, _ = select.select([ch.sock], [], [], left)
+            if ready:
+                self._control(ch)
+
     # -- control -----------------------------------------------------------------------------
-    def _serve(self, target: str, request: bytes) -> bytes:
+    def _serve(self, target: str, request: bytes, channel: FrameChannel) -> bytes | None:
         if target == BRIDGE_TARGET:
             if request[:1] == OP_NEXT:
+                self._answer_pending()  # a transaction that never reached STOP
                 self.ops.announce(decode_next(request))
-                return b""
-            if request[:1] == OP_STRETCH:
-                return encode_stretch(self.ops.take_stretch())
+                self._pending = self._announcer = channel
+                return None
             if request[:1] == OP_RESET:
                 from emulator.config import parse_config
 
@@ -169,20 +210,25 @@ class Bridge:
             return
         while (frame := ch.pending()) is not None:
             kind, payload = frame
+            if _TRACE:
+                print(f"ctl {ch.fileno()} {payload[:12].hex()}", file=sys.stderr)
             try:
                 if kind is not Kind.PEER_REQUEST:
                     raise RigError(f"bridge: unexpected {kind.name} frame")
                 target, request = decode_request(payload)
-                reply = self._serve(target, request)
+                reply = self._serve(target, request, ch)
             except Exception as exc:
                 err = encode_error(ErrorCode.HANDLER, "bridge", one_line(exc))
                 ch.try_send(Kind.PEER_ERROR, err)
                 continue
-            ch.send(Kind.PEER_REPLY, reply)
+            if reply is not None:
+                ch.send(Kind.PEER_REPLY, reply)
 
     def serve_forever(self) -> None:
         while True:
-            for key, _ in self.sel.select():
+            # Control first: a transaction's announce is always queued before its serial bytes.
+            events = sorted(self.sel.select(), key=lambda e: e[0].data == "pty")
+            for key, _ in events:
                 if key.data == "pty":
                     self._serial()
                 elif key.data == "listen":
@@ -233,3 +279,57 @@ def main_bridge(args: argparse.Namespace) -> int:
             signal.signal(s, h)
     sys.stdout.flush()
     return 0
+
+
+def start_bridge_process(*extra: str, timeout_s: float = 30.0) -> tuple[Any, str]:
+    """Spawn ``wmr-rig bridge-emulator`` and return (process, pty path) once it is serving."""
+    import re
+    import subprocess
+
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "emulator", "bridge-emulator", *extra],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    assert proc.stdout is not None
+    sel = selectors.DefaultSelector()
+    sel.register(proc.stdout, selectors.EVENT_READ)
+    if not sel.select(timeout_s):
+        proc.kill()
+        raise RigError("bridge-emulator: no pty path printed")
+    match = re.search(r"/dev/pts/\d+", proc.stdout.readline())
+    if match is None:
+        proc.kill()
+        raise RigError("bridge-emulator: no pty path printed")
+    return proc, match.group(0)
+
+
+def bench_realtime(
+    duration_s: float = 60.0, *, mode: str = "multiprocess", out: Path | None = None
+) -> dict[str, Any]:
+    """``run --realtime`` for ``duration_s`` against a fresh emulated bridge; the summary's
+    ``realtime`` block (deadline misses, jitter p50/p99/max in ms) plus the run's speed."""
+    import tempfile
+
+    from emulator.config import default_config
+    from emulator.rig.runner import run_rig
+
+    proc, pty = start_bridge_process()
+    try:
+        cfg = default_config().with_overrides(
+            run={"duration": duration_s, "sensor": "touch", "actuator": "dcmotor"},
+            rig={"mode": mode},
+            bus={"url": f"buspirate:{pty}"},
+        )
+        with tempfile.TemporaryDirectory() as tmp:
+            summary = run_rig(cfg, out or Path(tmp), plots=False, realtime=True, progress=False)
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+    return {"realtime": summary["realtime"], "speed": summary["speed"], "mode": mode}
+
+
+if __name__ == "__main__":  # python -m emulator.bridge [SECONDS] [MODE]: the realtime benchmark
+    secs = float(sys.argv[1]) if len(sys.argv) > 1 else 60.0
+    bench_mode = sys.argv[2] if len(sys.argv) > 2 else "multiprocess"
+    print(json.dumps(bench_realtime(secs, mode=bench_mode), indent=2))

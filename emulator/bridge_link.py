@@ -10,8 +10,8 @@ and the start cycle of the next transaction (``N``) travel over a Unix-domain so
 Frames are :mod:`emulator.lockstep.wire` frames (``PEER_REQUEST`` / ``PEER_REPLY`` /
 ``PEER_ERROR``). A request payload is ``u8 n, target[n] (ascii), request``; the target is
 ``bridge`` (``R`` + the run's config TOML -> empty: power-cycle the slaves, rebuilt from that
-configuration, at virtual cycle 0; ``N`` + u64 cycle -> empty: the next transaction's START
-cycle; ``W`` -> the last transaction's stretch map, :func:`emulator.lockstep.wire.encode_stretch`)
+configuration, at virtual cycle 0; ``N`` + u64 cycle: the next transaction's START cycle, answered
+at that transaction's STOP with its stretch map, :func:`emulator.lockstep.wire.encode_stretch`)
 or a slave name
 (``slave_r``, ``slave_l``) whose request bytes are those of :mod:`emulator.rig.messages`.
 """
@@ -32,7 +32,6 @@ from emulator.lockstep.wire import Kind, decode_error, decode_stretch
 ADVERT_DIRNAME = "wmr-rig-bridge"
 BRIDGE_TARGET = "bridge"
 OP_NEXT = b"N"
-OP_STRETCH = b"W"
 OP_RESET = b"R"
 _U64 = struct.Struct("<Q")
 _NAME_LEN = struct.Struct("<B")
@@ -128,9 +127,16 @@ class BridgeClient:
         self.channel = FrameChannel(sock)
         self.path = path
 
-    def call(self, target: str, request: bytes) -> bytes:
+    def send(self, target: str, request: bytes) -> None:
+        """Send a request without waiting; its reply is read, in order, by :meth:`receive`."""
         try:
             self.channel.send(Kind.PEER_REQUEST, encode_request(target, request))
+        except OSError as exc:
+            raise BridgeLost(f"bridge: control socket lost ({exc})") from None
+
+    def receive(self) -> bytes:
+        """The reply to the oldest request sent and not yet answered."""
+        try:
             kind, payload = self.channel.recv()
         except (ChannelClosed, OSError) as exc:
             raise BridgeLost(f"bridge: control socket lost ({exc or 'closed'})") from None
@@ -141,17 +147,30 @@ class BridgeClient:
             raise RigError(f"bridge: {origin}: {message}")
         raise BridgeLost(f"bridge: unexpected {kind.name} frame")
 
+    def call(self, target: str, request: bytes) -> bytes:
+        self.send(target, request)
+        return self.receive()
+
+    def call_many(self, requests: list[tuple[str, bytes]]) -> list[bytes]:
+        """Several requests in one go (one wake-up of the bridge), replies in order."""
+        for target, request in requests:
+            self.send(target, request)
+        return [self.receive() for _ in requests]
+
     def reset(self, config_toml: str) -> None:
         """Power-cycle the bridge's slaves with this run's configuration (a run starts at 0)."""
         self.call(BRIDGE_TARGET, OP_RESET + config_toml.encode())
 
     def announce(self, cycle: int) -> None:
-        """The next transaction starts at ``cycle`` (sent before its serial bytes)."""
-        self.call(BRIDGE_TARGET, encode_next(cycle))
+        """The next transaction starts at ``cycle``: sent before its serial bytes. The reply,
+        the transaction's stretch map, comes when the bridge has seen its STOP
+        (:meth:`stretch`). AF_UNIX delivers it into the bridge's socket buffer at once, before
+        the serial bytes can reach the pty's other side, and the bridge reads control first."""
+        self.send(BRIDGE_TARGET, encode_next(cycle))
 
     def stretch(self) -> dict[tuple[int, int], int]:
-        """The slaves' clock stretching in the transaction that just ended (emulated only)."""
-        return decode_stretch(self.call(BRIDGE_TARGET, OP_STRETCH))
+        """The slaves' clock stretching in the announced transaction (after its STOP)."""
+        return decode_stretch(self.receive())
 
     def close(self) -> None:
         self.channel.close()

@@ -43,8 +43,14 @@ class SlaveBusOps:
     """Bus operations for :class:`~protocol.buspirate.BusPirateDevice` on emulated slaves."""
 
     def __init__(
-        self, slaves: Sequence[SlaveNode], *, fosc_hz: int, bus_hz: Callable[[], int]
+        self,
+        slaves: Sequence[SlaveNode],
+        *,
+        fosc_hz: int,
+        bus_hz: Callable[[], int],
+        on_stop: Callable[[], None] | None = None,
     ) -> None:
+        self._on_stop = on_stop
         self.slaves = list(slaves)
         self.fosc_hz = fosc_hz
         self._bus_hz = bus_hz
@@ -64,6 +70,11 @@ class SlaveBusOps:
     def announce(self, cycle: int) -> None:
         """The next START begins at ``cycle`` (never before the bus's last event)."""
         self.cursor = max(self.cursor, cycle)
+
+    @property
+    def in_transaction(self) -> bool:
+        """Between a START and its STOP."""
+        return self._txn is not None
 
     def take_stretch(self) -> dict[tuple[int, int], int]:
         """The stretch map of the last transaction (as run_transaction builds it)."""
@@ -94,16 +105,16 @@ class SlaveBusOps:
         txn.message, txn.byte = txn.message + 1, 0
 
     def stop(self) -> None:
-        txn = self._txn
+        txn, self._txn = self._txn, None
         self.cursor += self.t.stop
-        if txn is None:
-            return  # a STOP on an idle bus changes nothing
-        for s in txn.participants:
-            s.mcu.mssp.i2c_stop(self.cursor)
-            s._note()
-            s.transfers += 1
-        self._txn = None
-        self.transactions += 1
+        if txn is not None:
+            for s in txn.participants:
+                s.mcu.mssp.i2c_stop(self.cursor)
+                s._note()
+                s.transfers += 1
+            self.transactions += 1
+        if self._on_stop is not None:
+            self._on_stop()  # before the STOP's serial reply is written
 
     def _join(self, txn: _Txn, addr: int) -> None:
         for s in self.slaves:

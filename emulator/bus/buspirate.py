@@ -14,6 +14,8 @@ URL grammar::
     bridge   auto|off: look for an emulated bridge's advertisement for PORT, default auto
     stretch  0|1: with an emulated bridge, charge the slaves' clock stretching it reports over
              its control socket, default 1 (0: behave as with a real Bus Pirate)
+    pipeline 0|1: send a whole transaction's commands in one write, default 1 (0: one round
+             trip per command, the Bus Pirate then clocks nothing after a NACK)
 
 Why the shape: the base class validates, times and traces; this backend only turns each
 :class:`~protocol.transaction.Transaction` into the Bus Pirate's bytes with the pure plans of
@@ -39,6 +41,7 @@ from __future__ import annotations
 
 import errno
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Protocol
 from urllib.parse import parse_qsl
@@ -55,7 +58,7 @@ if TYPE_CHECKING:
     from emulator.trace import BusTracer
 
 URL_GRAMMAR = (
-    "buspirate:PORT[?baud=115200&timeout=1.0&power=0|1&pullups=0|1&chunk=1..16&bridge=auto|off&stretch=0|1]"
+    "buspirate:PORT[?baud=115200&timeout=1.0&power=0|1&pullups=0|1&chunk=1..16&bridge=auto|off&stretch=0|1&pipeline=0|1]"
 )
 DEFAULT_BAUD = 115_200
 DEFAULT_TIMEOUT_S = 1.0
@@ -97,6 +100,7 @@ class PortOptions:
     chunk: int = bp.BULK_MAX
     bridge: str = "auto"
     stretch: bool = True
+    pipeline: bool = True
 
     @property
     def url(self) -> str:
@@ -125,7 +129,10 @@ def parse_url(rest: str) -> PortOptions:
         pairs = parse_qsl(query, keep_blank_values=True, strict_parsing=bool(query))
     except ValueError:
         raise _bad(f"cannot read the options {query!r}") from None
+    known = ("baud", "timeout", "power", "pullups", "stretch", "pipeline", "chunk", "bridge")
     for key, value in pairs:
+        if key not in known:
+            raise _bad(f"unknown option {key!r}")
         if key in opts:
             raise _bad(f"option {key!r} given twice")
         try:
@@ -137,7 +144,7 @@ def parse_url(rest: str) -> PortOptions:
                 opts[key] = float(value)
                 if not opts[key] > 0:
                     raise ValueError
-            elif key in ("power", "pullups", "stretch"):
+            elif key in ("power", "pullups", "stretch", "pipeline"):
                 opts[key] = _bool(key, value)
             elif key == "chunk":
                 opts[key] = int(value)
@@ -147,8 +154,6 @@ def parse_url(rest: str) -> PortOptions:
                 if value not in BRIDGE_MODES:
                     raise ValueError
                 opts[key] = value
-            else:
-                raise _bad(f"unknown option {key!r}")
         except ValueError:
             raise _bad(f"bad value {key}={value!r}") from None
     return PortOptions(port, **opts)
@@ -191,7 +196,9 @@ class _Link:
         except Exception as exc:  # serial.SerialException, OSError: the device went away
             if isinstance(exc, RigError):
                 raise
-            raise SerialLinkLost(f"{self.opts.url}: serial link lost ({exc})") from None
+            raise SerialLinkLost(
+                f"{self.opts.url}: serial link lost, the device went away ({exc})"
+            ) from None
 
     def handshake(self, *, bus_hz: int) -> None:
         """Enter binary I2C mode within ``timeout`` or raise PortError (not a Bus Pirate)."""
@@ -219,7 +226,9 @@ class _Link:
         except SerialLinkLost as exc:
             raise PortError(str(exc)) from None
         except ProtocolError as exc:
-            raise PortError(f"{self.opts.url}: not a Bus Pirate in binary mode: {exc}") from None
+            raise PortError(
+                f"{self.opts.url}: no Bus Pirate handshake within {self.opts.timeout} s ({exc})"
+            ) from None
 
     def exchange(self, step: bp.Step) -> bytes:
         got = self._io(step.send, step.reply_len, self.opts.timeout)
@@ -303,17 +312,21 @@ class BusPirateBus(I2CBus):
                 self.bridge.announce(at_cycle)
             except RigError as exc:
                 raise SerialLinkLost(f"{self.opts.url}: {exc}") from None
-        plan = bp.transaction_plan(txn, chunk=self.opts.chunk)
         try:
-            result = bp.run_plan(plan, self._link.exchange)
+            if self.opts.pipeline:
+                result = _run_pipelined(txn, self.opts.chunk, self._link.exchange)
+            else:
+                plan = bp.transaction_plan(txn, chunk=self.opts.chunk)
+                result = bp.run_plan(plan, self._link.exchange)
         except ProtocolError as exc:
             raise SerialLinkLost(f"{self.opts.url}: unexpected reply: {exc}") from None
-        if self.bridge is None or not self.opts.stretch:
+        if self.bridge is None:
             return result, {}
         try:
-            return result, self.bridge.stretch()
+            stretch = self.bridge.stretch()  # always read: it is the announce's reply
         except RigError as exc:
             raise SerialLinkLost(f"{self.opts.url}: {exc}") from None
+        return result, (stretch if self.opts.stretch else {})
 
     def close(self) -> None:
         if self._closed:
@@ -326,6 +339,57 @@ class BusPirateBus(I2CBus):
             pass
         if self.bridge is not None:
             self.bridge.close()
+
+
+_STOP = bytes([bp.CMD_STOP])
+
+
+def _optimistic_steps(txn: Transaction, chunk: int) -> list[bp.Step]:
+    """The plan's steps when every byte is ACKed (what the bytes would be on success)."""
+    steps: list[bp.Step] = []
+
+    def ok(step: bp.Step) -> bytes:
+        steps.append(step)
+        if step.send[0] == bp.CMD_READ:
+            return bytes([0, bp.REPLY_OK])
+        return bytes([bp.REPLY_OK]) + bytes([bp.BIT_ACK]) * (step.reply_len - 1)
+
+    bp.run_plan(bp.transaction_plan(txn, chunk=chunk), ok)
+    return steps
+
+
+def _run_pipelined(
+    txn: Transaction, chunk: int, exchange: Callable[[bp.Step], bytes]
+) -> TransactionResult:
+    """One serial write and one read per transaction, instead of a round trip per command.
+
+    Why: a round trip costs 0.1-0.2 ms through a pty or a USB serial adapter; a STATUS read is
+    17 commands. The whole optimistic command list goes out at once; the plan is then replayed
+    on the replies, so the result (cut at the first NACK, as the virtual bus does) is the
+    plan's. Unlike the step-by-step plan (``pipeline=0``), the Bus Pirate still clocks the
+    commands queued after a NACK (bytes to a NACKing slave, 0xFF reads) before the final STOP.
+    """
+    steps = _optimistic_steps(txn, chunk)
+    send = b"".join(x.send for x in steps)
+    raw = exchange(bp.Step(send, sum(x.reply_len for x in steps), what="transaction"))
+    replies: list[bytes] = []
+    pos = 0
+    for x in steps:
+        replies.append(raw[pos : pos + x.reply_len])
+        pos += x.reply_len
+    index = 0
+
+    def replay(step: bp.Step) -> bytes:
+        nonlocal index
+        if index < len(steps) and step.send == steps[index].send:
+            index += 1
+            return replies[index - 1]
+        if step.send == _STOP:  # the plan stops early after a NACK: the queued STOP's reply
+            return replies[-1]
+        raise ProtocolError("buspirate.pipeline", f"plan diverged at {step.what}")
+
+    result: TransactionResult = bp.run_plan(bp.transaction_plan(txn, chunk=chunk), replay)
+    return result
 
 
 def probe_port(url: str, *, bus_hz: int) -> PortOptions:

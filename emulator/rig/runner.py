@@ -115,9 +115,18 @@ def _specs(cfg: RigConfig, out: Path) -> tuple[list[NodeSpec], list[tuple[str, s
     return nodes, peers
 
 
+#: A tick that starts more than this late (wall clock) is a deadline miss (half a tick).
+MISS_LATE_S = 0.005
+#: Sleep until this close to a deadline, then spin: sleep wakes up late by 50-100 us.
+SPIN_S = 0.0005
+
+
 class _Pacer:
     """``--realtime``: hold each quantum until its wall-clock deadline; measure jitter.
 
+    Deadlines are absolute (``t0 + k * period``), so lateness never accumulates into drift.
+    Jitter is how late tick k starts after its deadline (0 when the emulation is ahead); a tick
+    starting more than :data:`MISS_LATE_S` late is a deadline miss.
     The only place the wall clock is read: it paces, it never decides anything virtual.
     """
 
@@ -136,14 +145,15 @@ class _Pacer:
             return
         deadline = self.t0 + k * self.period
         now = time.perf_counter()
-        if now > deadline + self.period:
-            self.misses += 1
-        while now < deadline:
-            rest = deadline - now
-            if rest > 0.002:
-                time.sleep(rest - 0.001)
+        if deadline - now > SPIN_S:
+            time.sleep(deadline - now - SPIN_S)
             now = time.perf_counter()
-        self.jitter.append(now - deadline)
+        while now < deadline:
+            now = time.perf_counter()
+        late = now - deadline
+        if late > MISS_LATE_S:
+            self.misses += 1
+        self.jitter.append(late)
 
     def summary(self) -> dict[str, Any]:
         if not self.enabled or not self.jitter:
@@ -155,6 +165,8 @@ class _Pacer:
 
         return {
             "enabled": True,
+            "ticks": len(js),
+            "miss_threshold_ms": MISS_LATE_S * 1e3,
             "deadline_misses": self.misses,
             "jitter_ms": {"p50": pct(0.5), "p99": pct(0.99), "max": js[-1] * 1e3},
         }
@@ -358,9 +370,16 @@ def _summary(
     summary["cpu_load_per_tick"] = {name: _load(v) for name, v in loads.items()}
     summary["i2c_bus_utilisation_per_tick"] = _load(bus_util)
     master = stats.get("master", {})
-    summary["i2c"] = {k: v for k, v in master.items() if k.startswith("i2c_")}
+    links = {k: v for k, v in master.items() if k.split("_", 1)[0] in ("right", "left", "latch")}
+    summary["i2c"] = {k: v for k, v in master.items() if k.startswith("i2c_")} | links
+    summary["i2c_counts"] = {
+        "errors": sum(v for k, v in links.items()
+                      if k.endswith(("_nacks", "_pec_errors", "_frame_errors", "_timeouts"))),
+        "retries": sum(v for k, v in links.items() if k.endswith("_retries")),
+        "faults": sum(v for k, v in links.items() if k.endswith("_faults")),
+    }
     summary["faults"] = {
-        "master": {k: v for k, v in master.items() if k.startswith("fault")},
+        "master": {k: v for k, v in master.items() if k.startswith("fault") or k == "overruns"},
         "slave_r": stats.get("slave_r", {}),
         "slave_l": stats.get("slave_l", {}),
     }
