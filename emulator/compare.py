@@ -31,19 +31,22 @@ from emulator.compare_signals import LogComparison, SignalResult, Tolerance, com
 from emulator.compare_units import unit_of
 from emulator.errors import UserError
 
-#: Closed-loop tolerances of the fixed-point rig against the float rig (default scenario measured
-#: and x 3..5 margin: docs/fixed-point.md "Closed-loop tolerances"). time_tol = 10 ticks.
+#: Closed-loop tolerances of the fixed-point rig against the float rig: >= 3x what the default
+#: scenario needs (docs/fixed-point.md "Closed-loop tolerances"). time_tol = 10 ticks.
 TIME_TOL_S = 0.1
+#: One LSB of the rotary pot (300 deg over 1023 counts, rounded down): the angle tolerance.
+E3_TOL_RAD = math.radians(0.15)
 TOLERANCES: dict[str, Tolerance] = {
-    "e1": Tolerance(abs_tol=0.2e-3, time_tol=TIME_TOL_S),
+    "e1": Tolerance(abs_tol=0.1e-3, time_tol=TIME_TOL_S),
     "e2": Tolerance(abs_tol=0.1e-3, time_tol=TIME_TOL_S),
-    "e3": Tolerance(abs_tol=math.radians(0.25), time_tol=TIME_TOL_S),
+    "e3": Tolerance(abs_tol=E3_TOL_RAD, time_tol=TIME_TOL_S),
     "x_w": Tolerance(abs_tol=2.5e-3, time_tol=TIME_TOL_S),
     "y_w": Tolerance(abs_tol=2.5e-3, time_tol=TIME_TOL_S),
-    "beta1_hat": Tolerance(abs_tol=5e-3, rel_tol=5e-3, time_tol=TIME_TOL_S),
-    "beta2_hat": Tolerance(abs_tol=5e-3, rel_tol=5e-3, time_tol=TIME_TOL_S),
+    "beta1_hat": Tolerance(abs_tol=1e-3, rel_tol=0.02, time_tol=TIME_TOL_S),
+    "beta2_hat": Tolerance(abs_tol=1e-3, rel_tol=0.02, time_tol=TIME_TOL_S),
 }
-#: Compared and shown, never judged: the torques chatter in a limit cycle whose phase differs.
+#: Compared and shown, never judged: speeds and torques follow the errors (and, with c = 100,
+#: chatter in a limit cycle whose phase differs between the runs).
 REPORT_ONLY = ("v", "omega", "v_meas", "omega_meas", "T1", "T2", "u1", "u2", "alpha1", "alpha2")
 #: Files of a report directory.
 REPORT_MD = "report.md"

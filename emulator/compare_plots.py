@@ -52,10 +52,10 @@ def overlay_plot(
         left.set_ylabel(f"{name} [{unit}]" if unit else name, fontsize="small")
         right.plot(t, bv - av, "-", linewidth=0.8, color="C3", label=f"{labels[1]} - {labels[0]}")
         tol = (tolerances or {}).get(name)
-        if tol is not None:
-            right.axhline(tol.abs_tol * scale, color="k", linestyle=":", linewidth=0.8,
-                          label="abs tol")
-            right.axhline(-tol.abs_tol * scale, color="k", linestyle=":", linewidth=0.8)
+        if tol is not None:  # max(abs_tol, rel_tol*|A|), the band without the time shift
+            band = np.maximum(tol.abs_tol * scale, tol.rel_tol * np.abs(av))
+            right.plot(t, band, "k:", linewidth=0.8, label="tolerance")
+            right.plot(t, -band, "k:", linewidth=0.8)
         for ax in (left, right):
             ax.grid(True, alpha=0.3)
             ax.tick_params(labelsize="small")

@@ -36,7 +36,8 @@ _LAW_TO_LOG = {
     "beta1_hat": "beta1_hat", "beta2_hat": "beta2_hat", "u1": "u1", "u2": "u2",
 }
 NAN = math.nan
-#: The master FixedLaw's RangeRecorder report, written into the run directory (docs/log-format.md).
+#: The master FixedLaw's RangeRecorder report, written into the run directory
+#: (emulator/compare_ranges.py; docs/fixed-point.md "Closed-loop tolerances").
 RANGES_FILE = "fixed_point_ranges.json"
 
 
