@@ -45,7 +45,7 @@ def test_rig_slave_sigkilled_mid_run_exits_1_naming_node(tmp_path: Path) -> None
         deadline = time.monotonic() + 60
         while victim is None and time.monotonic() < deadline:
             for child in _children(proc.pid):
-                if "slave_r" in _cmdline(child):
+                if "--name slave_r " in _cmdline(child):  # not the master's --call slave_r=
                     victim = child
             time.sleep(0.05)
         assert victim is not None, "no slave_r process found"
