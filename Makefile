@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed
 ARGS   ?=
 
 .DEFAULT_GOAL := help
-.PHONY: help setup run simulate test lint plots bench compare clean
+.PHONY: help setup run simulate test lint plots bench compare sensitivity clean
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-9s %s\n", $$1, $$2}'
@@ -41,6 +41,10 @@ bench: $(STAMP)  ## print speed and memory figures
 
 compare: $(STAMP)  ## fixed-point vs float comparison report on the default scenario
 	$(BIN)/wmr-rig compare --fixed-vs-float $(ARGS)
+
+sensitivity: $(STAMP)  ## word-length sweep: closed-loop error against fraction bits (docs/img)
+	$(BIN)/python -m emulator.sensitivity --out runs/sensitivity $(ARGS)
+	cp runs/sensitivity/word_length_sensitivity.png docs/img/
 
 clean:  ## remove runs and caches (keeps .venv)
 	rm -rf runs .pytest_cache .mypy_cache .ruff_cache
