@@ -1,1 +1,1 @@
-"""Emulator of the three-PIC18F452 rig: virtual clock, device models, I2C bus, lockstep nodes, CLI."""
+"""Emulator of the three-PIC18F452 rig: virtual clock, device models, I2C bus, lockstep, CLI."""

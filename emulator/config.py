@@ -365,7 +365,9 @@ def validate(cfg: RigConfig) -> None:
         for f in fields(obj):
             v = getattr(obj, f.name)
             if isinstance(v, float | int) and not isinstance(v, bool):
-                rule = _non_negative if f.name in _MAY_BE_ZERO.get(section, set()) else _positive
+                rule: Rule = (
+                    _non_negative if f.name in _MAY_BE_ZERO.get(section, set()) else _positive
+                )
                 _check(f"{section}.{f.name}", v, rule)
     for section in _NON_NEGATIVE_SECTIONS:
         obj = getattr(cfg, section)

@@ -1,1 +1,1 @@
-"""The robot as the MCUs' world sees it: dynamics, seam, actuators and sensors. Knows no firmware."""
+"""The robot as the MCUs' world sees it: dynamics, seam, actuators, sensors. Knows no firmware."""

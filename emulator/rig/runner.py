@@ -29,6 +29,7 @@ from typing import Any
 from emulator.config import RigConfig
 from emulator.errors import RigError, UserError
 from emulator.lockstep import Conductor, NodeSpec
+from emulator.lockstep.conductor import Mode
 from emulator.progress import ProgressBar
 from emulator.rig import messages as msg
 from emulator.rig.master_node import MASTER_FIELDS
@@ -195,7 +196,7 @@ def run_rig(
     nodes, peers = _specs(cfg, out) if bridged is None else (bridged.nodes, [])
     columns = LOG_COLUMNS + RIG_COLUMNS
     pacer = _Pacer(cfg.run.tick, realtime)
-    mode = cfg.rig.mode
+    mode: Mode = "inprocess" if cfg.rig.mode == "inprocess" else "multiprocess"
     cpus = None
     if mode == "multiprocess" and hasattr(os, "sched_getaffinity"):
         # One CPU for all nodes: strictly alternating lockstep wakes faster on one core.
