@@ -307,6 +307,13 @@ class BusPirateBus(I2CBus):
             raise
 
     def _transfer(self, txn: Transaction, at_cycle: int) -> tuple[TransactionResult, StretchCycles]:
+        try:
+            return self._run(txn, at_cycle)
+        except SerialLinkLost:
+            self.close()  # flush the traces now: the process may not live to close them
+            raise
+
+    def _run(self, txn: Transaction, at_cycle: int) -> tuple[TransactionResult, StretchCycles]:
         if self.bridge is not None:
             try:
                 self.bridge.announce(at_cycle)
