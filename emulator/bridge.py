@@ -8,8 +8,11 @@ serves its control socket (``emulator/bridge_link.py``) for virtual time and the
 Everything runs in one thread in arrival order; the control requests are request/reply, so a
 transaction's announced start cycle always arrives before its serial bytes.
 
+Each run resets the slaves with its own configuration (control request ``R``: power-on at cycle
+0), so several runs can use one bridge; ``--config`` sets the slaves until the first run.
 ``--no-slaves`` leaves the bus empty: every address is NACKed (a fault test). SIGINT/SIGTERM
 end the bridge cleanly (exit 0): the advertisement and socket are removed, the pty closed.
+``WMR_BRIDGE_TRACE=1`` logs every serial and control exchange on stderr.
 
 :func:`bench_realtime` measures ``run --realtime`` against a bridge (deadline misses, jitter).
 """
