@@ -144,6 +144,11 @@ class PeakMemory:
     def total_mb(self) -> float:
         return sum(self.peaks.values()) * KIB / MIB
 
+    @property
+    def own_mb(self) -> float:
+        """This process's peak (the conductor's, in a rig worker)."""
+        return self.peaks.get(os.getpid(), 0) * KIB / MIB
+
 
 # -- workers (run in a fresh process) ----------------------------------------------------------
 
@@ -176,7 +181,7 @@ def work_rig(mode: str, duration: float) -> dict[str, float]:
             run_rig(cfg, Path(tmp), plots=False, progress=False)
             wall = time.perf_counter() - t0
     return {"emulated_s": duration, "wall_s": wall, "peak_mb": mem.total_mb,
-            "processes": float(len(mem.peaks))}
+            "conductor_mb": mem.own_mb, "processes": float(len(mem.peaks))}
 
 
 def work_profile(duration: float) -> dict[str, Any]:
@@ -254,14 +259,16 @@ def bench(*, quick: bool = False, skip_600: bool = False, repeat: int | None = N
     print(f"  (c) rig multiprocess   {c:8.2f}x   (c)/(a) = {c / a:.4f}   "
           f"(target >= {TARGET_SPEED:g}x)", file=out)
 
-    mem = {dur: statistics.median(r["peak_mb"] for r in mp)}
+    runs = {dur: mp[len(mp) // 2]}
     if not skip_600:
-        mem[long_dur] = _run_worker("rig", "multiprocess", str(long_dur))["peak_mb"]
+        runs[long_dur] = _run_worker("rig", "multiprocess", str(long_dur))
+    mem = {d: r["peak_mb"] for d, r in runs.items()}
     res["peak_mb"] = mem
+    res["conductor_mb"] = {d: r["conductor_mb"] for d, r in runs.items()}
     print("peak resident memory, conductor + children (sum of VmHWM), multiprocess:", file=out)
-    for d, mb in mem.items():
-        print(f"  {d:6g} s scenario  {mb:8.1f} MB   (target <= {TARGET_MEMORY_MB:g} MB)",
-              file=out)
+    for d, r in runs.items():
+        print(f"  {d:6g} s scenario  {r['peak_mb']:8.1f} MB   (conductor "
+              f"{r['conductor_mb']:.1f} MB; target <= {TARGET_MEMORY_MB:g} MB)", file=out)
     if len(mem) == 2:
         lo, hi = min(mem.values()), max(mem.values())
         spread = (hi - lo) / lo if lo else 0.0

@@ -31,6 +31,7 @@ def test_work_rig_inprocess_tiny_scenario_reports_speed_and_memory() -> None:
     assert r["wall_s"] > 0
     assert r["peak_mb"] > 0
     assert r["processes"] == 1
+    assert r["conductor_mb"] == r["peak_mb"]
 
 
 @pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="needs Linux /proc")
