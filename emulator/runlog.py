@@ -124,14 +124,33 @@ class LogWriter:
         self.close()
 
 
-def read_log(path: Path) -> dict[str, np.ndarray]:
-    """Column name -> float64 array (ints come back as exact floats)."""
+#: The columns :func:`summarize_log` needs (so a long run's summary reads only these).
+SUMMARY_COLUMNS: tuple[str, ...] = (
+    "t", "e1", "e2", "e3", "beta1_hat", "beta2_hat", "v", "omega",
+)
+
+
+def read_log(path: Path, columns: Sequence[str] | None = None) -> dict[str, np.ndarray]:
+    """Column name -> float64 array (ints come back as exact floats).
+
+    Streams the file row by row into one packed array per column, so memory is 8 bytes per
+    value read; ``columns`` limits it to the named ones (missing names are skipped).
+    """
+    from array import array
+
     with Path(path).open(encoding="ascii", newline="") as f:
         reader = csv.reader(f)
         header = next(reader)
-        rows = [[float(cell) for cell in row] for row in reader]
-    data = np.array(rows, dtype=np.float64).reshape(len(rows), len(header))
-    return {name: data[:, i] for i, name in enumerate(header)}
+        wanted = header if columns is None else [c for c in header if c in set(columns)]
+        index = [header.index(c) for c in wanted]
+        cols = [array("d") for _ in wanted]
+        pairs = list(zip(index, cols, strict=True))
+        for row in reader:
+            for i, col in pairs:
+                col.append(float(row[i]))
+    return {
+        name: np.frombuffer(col, dtype=np.float64) for name, col in zip(wanted, cols, strict=True)
+    }
 
 
 def convergence_index(

@@ -36,6 +36,7 @@ from emulator.rig.master_node import MASTER_FIELDS
 from emulator.rig.nodes import node_blob
 from emulator.runlog import (
     LOG_COLUMNS,
+    SUMMARY_COLUMNS,
     LogWriter,
     config_summary,
     read_log,
@@ -201,8 +202,8 @@ def run_rig(
     if mode == "multiprocess" and hasattr(os, "sched_getaffinity"):
         # One CPU for all nodes: strictly alternating lockstep wakes faster on one core.
         cpus = {min(os.sched_getaffinity(0))}
-    loads: dict[str, list[float]] = {"master": [], "slave_r": [], "slave_l": []}
-    bus_util: list[float] = []
+    loads = {name: _Load() for name in ("master", "slave_r", "slave_l")}
+    bus_util = _Load()
     wall0 = time.perf_counter()
     stats: dict[str, dict[str, int]] = {}
     interrupted: Interrupted | None = None
@@ -238,10 +239,10 @@ def run_rig(
                         )
                         busy_r, sched_r, busy_l, sched_l = slaves.advance(end, rec)
                         row = _row(k, plant_vals, adc, enc, rec, duties, q, busy_r, busy_l)
-                        loads["master"].append(row["cpu_master"])
-                        loads["slave_r"].append(row["cpu_slave_r"])
-                        loads["slave_l"].append(row["cpu_slave_l"])
-                        bus_util.append(row["bus_util"])
+                        loads["master"].add(row["cpu_master"])
+                        loads["slave_r"].add(row["cpu_slave_r"])
+                        loads["slave_l"].add(row["cpu_slave_l"])
+                        bus_util.add(row["bus_util"])
                         log.write(row)
                         if sched_r:
                             duties[0] = sched_r[-1][1]
@@ -343,17 +344,28 @@ def _row(
     return row
 
 
-def _load(values: list[float]) -> dict[str, float]:
-    if not values:
-        return {"mean_pct": 0.0, "max_pct": 0.0}
-    return {"mean_pct": sum(values) / len(values), "max_pct": max(values)}
+class _Load:
+    """Running mean and max of a per-tick percentage (no per-tick list: memory stays flat)."""
+
+    __slots__ = ("n", "total", "peak")
+
+    def __init__(self) -> None:
+        self.n, self.total, self.peak = 0, 0.0, 0.0
+
+    def add(self, value: float) -> None:
+        self.n += 1
+        self.total += value
+        self.peak = max(self.peak, value)
+
+    def summary(self) -> dict[str, float]:
+        return {"mean_pct": self.total / self.n if self.n else 0.0, "max_pct": self.peak}
 
 
 def _summary(
     cfg: RigConfig,
     out: Path,
-    loads: dict[str, list[float]],
-    bus_util: list[float],
+    loads: dict[str, _Load],
+    bus_util: _Load,
     stats: dict[str, dict[str, int]],
     pacer: _Pacer,
     wall: float,
@@ -368,8 +380,8 @@ def _summary(
         "bus_hz": cfg.bus.hz,
         "fosc_hz": cfg.mcu.fosc_hz,
     }
-    summary["cpu_load_per_tick"] = {name: _load(v) for name, v in loads.items()}
-    summary["i2c_bus_utilisation_per_tick"] = _load(bus_util)
+    summary["cpu_load_per_tick"] = {name: v.summary() for name, v in loads.items()}
+    summary["i2c_bus_utilisation_per_tick"] = bus_util.summary()
     master = stats.get("master", {})
     links = {k: v for k, v in master.items() if k.split("_", 1)[0] in ("right", "left", "latch")}
     summary["i2c"] = {k: v for k, v in master.items() if k.startswith("i2c_")} | links
@@ -394,6 +406,6 @@ def _summary(
         "wall_s": wall,
         "emulated_s_per_wall_s": emulated / wall if wall > 0 else None,
     }
-    log = read_log(out / "log.csv")
+    log = read_log(out / "log.csv", SUMMARY_COLUMNS)
     summary["results"] = summarize_log(log) if log["t"].size else {"ticks": 0}
     return summary
