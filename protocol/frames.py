@@ -19,9 +19,11 @@ Decode errors are :mod:`protocol.errors` exceptions whose field is ``<frame>.<fi
 from __future__ import annotations
 
 import math
+import struct
 from collections.abc import Callable
 from dataclasses import dataclass
 from enum import IntEnum
+from functools import lru_cache
 from typing import Any, TypeVar
 
 from construct import (
@@ -393,12 +395,99 @@ def _build(fmt: Struct, frame: str, value: dict[str, Any]) -> bytes:
     return bytes(_translate(frame, lambda: fmt.build({"covered": {"value": value}})))
 
 
+# --- fast paths --------------------------------------------------------------------------------
+# The construct definitions above stay the single definition. These struct images of the same
+# bytes answer only the well-formed case (every field in range, PEC right) and return None
+# otherwise, so the construct path runs and raises its own error; tests/protocol/
+# test_frames_fast.py checks them against construct byte for byte. Why: one construct build or
+# parse costs ~40-80 us, and the rig does five per tick on the master alone.
+
+#: addr_w, register, seq, flags, torque (Int16sl), PEC.
+_COMMAND_IMAGE = struct.Struct("<BBBBhB")
+#: addr_w, register, addr_r, seq, flags, encoder (Int32sl), speed, duty (Int16sl), PEC.
+_STATUS_IMAGE = struct.Struct("<BBBBBihhB")
+_FLAG_ENABLE = 0x01  # CommandFlags bit 0 / StatusFlags "enabled"
+_FLAG_BRAKE = 0x02  # bit 1 in both
+_CMD_FLAG_CLEAR_FAULT = 0x04
+_CMD_RESERVED_MASK = 0xF8  # CommandFlags "reserved": bits 7..3
+_ST_FLAG_WATCHDOG = 0x04
+_ST_FLAG_PEC_ERROR = 0x08
+_ST_FLAG_OVERFLOW = 0x10
+_ST_FLAG_SATURATED = 0x20
+_ST_RESERVED_MASK = 0xC0  # StatusFlags "reserved": bits 7..6
+_RW_MASK = 0x01
+
+
+def _command_image(addr: int, cmd: Command) -> bytes | None:
+    """COMMAND wire image of an in-range command (``addr`` already checked), else None."""
+    seq, torque = cmd.seq, cmd.torque
+    if type(seq) is not int or not 0 <= seq <= BYTE_MASK:
+        return None
+    if type(torque) not in (float, int) or not math.isfinite(torque):
+        return None
+    if not (type(cmd.enable) is type(cmd.brake) is type(cmd.clear_fault) is bool):
+        return None
+    flags = (
+        (_CMD_FLAG_CLEAR_FAULT if cmd.clear_fault else 0)
+        | (_FLAG_BRAKE if cmd.brake else 0)
+        | (_FLAG_ENABLE if cmd.enable else 0)
+    )
+    body = _COMMAND_IMAGE.pack(addr << 1, Register.COMMAND, seq, flags, TORQUE.to_raw(torque), 0)
+    return body[:-1] + bytes((pec(body[:-1]),))
+
+
+def _parse_command_image(wire: bytes) -> tuple[int, Command] | None:
+    """(address, command) of a well-formed 7-byte COMMAND image, else None."""
+    if len(wire) != _COMMAND_IMAGE.size:
+        return None
+    addr_w, register, seq, flags, torque, crc = _COMMAND_IMAGE.unpack(wire)
+    if addr_w & _RW_MASK or register != Register.COMMAND or flags & _CMD_RESERVED_MASK:
+        return None
+    if pec(wire[:-1]) != crc:
+        return None
+    return addr_w >> 1, Command(
+        seq=seq,
+        torque=TORQUE.from_raw(torque),
+        enable=bool(flags & _FLAG_ENABLE),
+        brake=bool(flags & _FLAG_BRAKE),
+        clear_fault=bool(flags & _CMD_FLAG_CLEAR_FAULT),
+    )
+
+
+def _parse_status_image(wire: bytes) -> tuple[int, Status] | None:
+    """(address, status) of a well-formed 14-byte STATUS image, else None."""
+    if len(wire) != _STATUS_IMAGE.size:
+        return None
+    addr_w, register, addr_r, seq, flags, enc, speed, duty, crc = _STATUS_IMAGE.unpack(wire)
+    if addr_w & _RW_MASK or register != Register.STATUS or addr_r != addr_w | RW_BIT_READ:
+        return None
+    if flags & _ST_RESERVED_MASK or not DUTY_MIN <= duty <= DUTY_MAX:
+        return None
+    if pec(wire[:-1]) != crc:
+        return None
+    return addr_w >> 1, Status(
+        seq=seq,
+        encoder=enc,
+        speed=SPEED.from_raw(speed),
+        duty=duty,
+        enabled=bool(flags & _FLAG_ENABLE),
+        brake=bool(flags & _FLAG_BRAKE),
+        watchdog=bool(flags & _ST_FLAG_WATCHDOG),
+        pec_error=bool(flags & _ST_FLAG_PEC_ERROR),
+        overflow=bool(flags & _ST_FLAG_OVERFLOW),
+        saturated=bool(flags & _ST_FLAG_SATURATED),
+    )
+
+
 # --- COMMAND -----------------------------------------------------------------------------------
 
 
 def build_command(addr: int, cmd: Command) -> bytes:
     """Whole wire image of a COMMAND write: address byte, 5 data bytes, PEC (7 bytes)."""
     _check_slave_addr(addr)
+    image = _command_image(addr, cmd)
+    if image is not None:
+        return image
     return _build(
         CommandWire,
         "command",
@@ -413,6 +502,9 @@ def build_command(addr: int, cmd: Command) -> bytes:
 
 def parse_command_wire(wire: bytes) -> tuple[int, Command]:
     """Parse a whole COMMAND wire image; returns (7-bit address, command)."""
+    fast = _parse_command_image(bytes(wire))
+    if fast is not None:
+        return fast
     c = _parse(CommandWire, "command", wire).covered.value
     f = c.flags
     return c.address.addr, Command(
@@ -437,6 +529,12 @@ def command_transaction(addr: int, cmd: Command) -> Transaction:
 def status_request(addr: int) -> Transaction:
     """Write the STATUS pointer, repeated START, read the 11-byte reply (PEC last)."""
     _check_slave_addr(addr)
+    return _status_request(addr)
+
+
+@lru_cache(maxsize=USER_ADDR_MAX + 1)
+def _status_request(addr: int) -> Transaction:
+    """One frozen value per address (the master asks for it twice per tick)."""
     return i2c_rdwr(
         I2CMessage.write(addr, bytes([Register.STATUS])),
         I2CMessage.read(addr, STATUS_READ_LEN),
@@ -468,6 +566,9 @@ def build_status_reply(addr: int, st: Status) -> bytes:
 
 def parse_status_wire(wire: bytes) -> tuple[int, Status]:
     """Parse a whole STATUS wire image; returns (7-bit address, status)."""
+    fast = _parse_status_image(bytes(wire))
+    if fast is not None:
+        return fast
     c = _parse(StatusWire, "status", wire).covered.value
     flags = {name: bool(c.flags[name]) for name in _STATUS_FLAG_NAMES}
     return c.address.addr, Status(seq=c.seq, encoder=c.encoder, speed=c.speed, duty=c.duty, **flags)
@@ -509,6 +610,14 @@ def parse_status_result(result: TransactionResult) -> Status:
 
 def build_latch(seq: int) -> bytes:
     """Whole wire image of the general-call LATCH: 00 4C seq PEC."""
+    if type(seq) is int and 0 <= seq <= BYTE_MASK:
+        return _latch_image(seq)
+    return _build(LatchWire, "latch", {"seq": seq})
+
+
+@lru_cache(maxsize=BYTE_MASK + 1)
+def _latch_image(seq: int) -> bytes:
+    """LatchWire's build of an in-range ``seq`` (256 values, each built once by construct)."""
     return _build(LatchWire, "latch", {"seq": seq})
 
 
@@ -521,6 +630,14 @@ def parse_latch(data: bytes) -> int:
 
 def latch_transaction(seq: int) -> Transaction:
     """General-call write telling every slave to apply its pending command now."""
+    if type(seq) is int and 0 <= seq <= BYTE_MASK:
+        return _latch_transaction(seq)
+    return i2c_rdwr(I2CMessage.write(GENERAL_CALL, build_latch(seq)[1:]))
+
+
+@lru_cache(maxsize=BYTE_MASK + 1)
+def _latch_transaction(seq: int) -> Transaction:
+    """One frozen value per sequence number."""
     return i2c_rdwr(I2CMessage.write(GENERAL_CALL, build_latch(seq)[1:]))
 
 

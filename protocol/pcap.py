@@ -9,6 +9,7 @@ ACK/NACK bits have no place in this format; the VCD trace shows them.
 
 from __future__ import annotations
 
+import struct
 from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import BinaryIO
@@ -52,6 +53,10 @@ RecordHeader = CStruct(
 )
 RECORD_HEADER_LEN = RecordHeader.sizeof()
 Record = CStruct(*RecordHeader.subcons, "packet" / I2CPacket)
+#: The same record head as struct images (construct stays the definition; tests/protocol/
+#: test_pcap_fast.py checks the two agree): a construct build per message cost ~60 us.
+_RECORD_HEAD_IMAGE = struct.Struct("<IIII")
+_PSEUDO_HEADER_IMAGE = struct.Struct(">BI")
 
 
 @dataclass(frozen=True, slots=True)
@@ -79,14 +84,9 @@ class PcapWriter:
         if t_ns < 0:
             raise FieldRangeError("t_ns", f"{t_ns} is negative")
         wire = bytes([msg.message.address_byte]) + msg.data
-        packet = {"bus": self.bus, "flags": msg.message.flags, "wire": wire}
         n = PSEUDO_HEADER_LEN + len(wire)
         sec, nsec = divmod(t_ns, NS_PER_S)
-        self._fp.write(
-            Record.build(
-                {"ts_sec": sec, "ts_nsec": nsec, "incl_len": n, "orig_len": n, "packet": packet}
-            )
-        )
+        self._fp.write(record_image(sec, nsec, n, self.bus, msg.message.flags, wire))
 
     def transaction(
         self,
@@ -107,6 +107,21 @@ class PcapWriter:
 
     def flush(self) -> None:
         self._fp.flush()
+
+
+def record_image(sec: int, nsec: int, n: int, bus: int, flags: int, wire: bytes) -> bytes:
+    """``Record.build`` of one packet; fields outside the struct's range go to construct, which
+    raises its own error."""
+    try:
+        head = _RECORD_HEAD_IMAGE.pack(sec, nsec, n, n)
+        return head + _PSEUDO_HEADER_IMAGE.pack(bus, flags) + wire
+    except struct.error:
+        packet = {"bus": bus, "flags": flags, "wire": wire}
+        return bytes(
+            Record.build(
+                {"ts_sec": sec, "ts_nsec": nsec, "incl_len": n, "orig_len": n, "packet": packet}
+            )
+        )
 
 
 def read_pcap(data: bytes) -> Iterator[PcapPacket]:
