@@ -12,7 +12,7 @@ from __future__ import annotations
 import csv
 import json
 import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from types import TracebackType
 from typing import Any, TextIO
@@ -87,6 +87,11 @@ def format_cell(value: Cell) -> str:
     return repr(float(value))
 
 
+#: format_cell for the two exact types a row holds, by type (the rig writes ~55 cells a tick):
+#: the same text, without the isinstance chain; any other type goes through format_cell.
+_EXACT_TEXT: dict[type, Callable[[Any], str]] = {float: float.__repr__, int: int.__str__}
+
+
 class LogWriter:
     """Streams rows to a CSV file as the run goes, so a crashed run still leaves its log."""
 
@@ -105,7 +110,11 @@ class LogWriter:
             extra = sorted(set(row) - set(self.columns))
             missing = sorted(set(self.columns) - set(row))
             raise KeyError(f"log row: missing columns {missing}, unknown columns {extra}")
-        self._file.write(",".join(format_cell(row[c]) for c in self.columns) + "\n")
+        fast = _EXACT_TEXT
+        cells = [row[c] for c in self.columns]
+        self._file.write(
+            ",".join([f(v) if (f := fast.get(type(v))) else format_cell(v) for v in cells]) + "\n"
+        )
         self.rows += 1
 
     def close(self) -> None:

@@ -341,11 +341,15 @@ class FixedLaw:
         """One master tick from what the firmware reads; updates beta-hats and s_hat."""
         start = self._tee.cycles
         self._trig = None
-        e1, e2, e3, v, omega = self.decode(adc_counts, speed_raw_r, speed_raw_l)
-        omega_r = self.omega_r_lookup()
-        out = self.evaluate(e1, e2, e3, v, omega, omega_r, self.beta1, self.beta2,
-                            trig=self._trig)
-        return self._advance(out, start)
+        self._tee.hold()
+        try:
+            e1, e2, e3, v, omega = self.decode(adc_counts, speed_raw_r, speed_raw_l)
+            omega_r = self.omega_r_lookup()
+            out = self.evaluate(e1, e2, e3, v, omega, omega_r, self.beta1, self.beta2,
+                                trig=self._trig)
+            return self._advance(out, start)
+        finally:
+            self._tee.release()
 
     def step_si(
         self, e1: float, e2: float, e3: float, v: float, omega: float,
@@ -355,9 +359,13 @@ class FixedLaw:
 
         ``omega_r`` None: from the curvature table at s_hat, as :meth:`step` does."""
         start = self._tee.cycles
-        q = self.quantise_si(e1, e2, e3, v, omega)
-        w_r = self.omega_r_lookup() if omega_r is None else to_fixed(omega_r, self.f.rate)
-        return self._advance(self.evaluate(*q, w_r, self.beta1, self.beta2), start)
+        self._tee.hold()
+        try:
+            q = self.quantise_si(e1, e2, e3, v, omega)
+            w_r = self.omega_r_lookup() if omega_r is None else to_fixed(omega_r, self.f.rate)
+            return self._advance(self.evaluate(*q, w_r, self.beta1, self.beta2), start)
+        finally:
+            self._tee.release()
 
     def set_estimates(self, beta1: float, beta2: float) -> None:
         """Overwrite the estimates (open-loop comparison: both laws get the same state)."""
@@ -371,15 +379,35 @@ class FixedLaw:
 
 
 class _Tee:
-    """Forwards cycles to the caller's sink and keeps a running total (per-step cycle counts)."""
+    """Forwards cycles to the caller's sink and keeps a running total (per-step cycle counts).
 
-    __slots__ = ("cycles", "_spend")
+    Inside :meth:`FixedLaw.step` the cycles are held and reach the sink as one block when the
+    step ends (:meth:`hold`/:meth:`release`): the law touches no SFR and reads no clock, so an
+    event falling due meanwhile fires at the same cycle either way and the MCU's clock and busy
+    count end the same; one device ``spend`` per tick instead of ~80 is the point.
+    """
+
+    __slots__ = ("cycles", "_spend", "_held", "_holding")
 
     def __init__(self, sink: CycleSink | None) -> None:
         self.cycles = 0
         self._spend = sink.spend if sink is not None else None
+        self._held = 0
+        self._holding = False
 
     def spend(self, cycles: int) -> None:
         self.cycles += cycles
-        if self._spend is not None:
+        if self._holding:
+            self._held += cycles
+        elif self._spend is not None:
             self._spend(cycles)
+
+    def hold(self) -> None:
+        """Collect cycles from now on instead of forwarding each charge."""
+        self._holding = True
+
+    def release(self) -> None:
+        """Forward what was held as one charge and go back to forwarding each one."""
+        held, self._held, self._holding = self._held, 0, False
+        if held and self._spend is not None:
+            self._spend(held)

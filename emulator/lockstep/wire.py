@@ -17,6 +17,7 @@ from __future__ import annotations
 import struct
 from collections.abc import Mapping
 from enum import IntEnum
+from functools import lru_cache
 
 from protocol.errors import FieldRangeError, OverlongError, TruncatedError, UnknownCommandError
 from protocol.transaction import I2CMessage, MessageResult, Transaction, TransactionResult
@@ -149,14 +150,30 @@ def _unpack_message(buf: bytes, pos: int) -> tuple[I2CMessage, int]:
         raise UnknownCommandError("message.flags", f"unknown flag bits 0x{flags:02x}")
     try:
         if flags & MSG_FLAG_READ:
-            return I2CMessage.read(addr, length), pos
+            return _read_message(addr, length), pos
         if len(buf) - pos < length:
             raise TruncatedError("message.data", f"need {length} bytes at {pos}")
-        return I2CMessage.write(addr, buf[pos : pos + length]), pos + length
+        return _write_message(addr, buf[pos : pos + length]), pos + length
     except TruncatedError:
         raise
     except ValueError as exc:  # the model's own validation (address range, empty read)
         raise FieldRangeError("message", str(exc)) from None
+
+
+# Messages are frozen values and the rig repeats most of them every tick (STATUS pointer and
+# read, LATCH per sequence number), so decoding one again returns the value decoded before.
+# Bounded: a run's distinct COMMAND writes just cycle through the cache.
+_MESSAGE_CACHE = 1024
+
+
+@lru_cache(maxsize=_MESSAGE_CACHE)
+def _read_message(addr: int, length: int) -> I2CMessage:
+    return I2CMessage.read(addr, length)
+
+
+@lru_cache(maxsize=_MESSAGE_CACHE)
+def _write_message(addr: int, data: bytes) -> I2CMessage:
+    return I2CMessage.write(addr, data)
 
 
 def _pack_transaction(out: list[bytes], txn: Transaction) -> None:
@@ -188,8 +205,19 @@ def _pack_acks(acks: tuple[bool, ...]) -> bytes:
     return bytes(bits)
 
 
+#: byte -> its eight ACK bits, LSB first.
+_ACK_BITS = tuple(
+    tuple(bool(b >> i & 1) for i in range(BITS_PER_BYTE)) for b in range(U8_MAX + 1)
+)
+
+
 def _unpack_acks(bits: bytes, n: int) -> tuple[bool, ...]:
-    return tuple(bool(bits[i // BITS_PER_BYTE] >> (i % BITS_PER_BYTE) & 1) for i in range(n))
+    if n <= BITS_PER_BYTE:
+        return _ACK_BITS[bits[0]][:n] if n else ()
+    out: tuple[bool, ...] = ()
+    for b in bits:
+        out += _ACK_BITS[b]
+    return out[:n]
 
 
 def _pack_result(out: list[bytes], res: TransactionResult) -> None:
