@@ -116,6 +116,8 @@ def _write_phase(
 ) -> tuple[bytes, tuple[bool, ...], int]:
     sent = bytearray()
     acks: list[bool] = []
+    if len(active) == 1:  # one addressed slave (every non-broadcast frame): no wired-AND
+        return _write_one(i, msg, active[0], cycle, t, stretch)
     for j, byte in enumerate(msg.data, start=1):
         cycle += t.byte
         replies = [x.i2c_write(byte, cycle) for x in active]
@@ -128,6 +130,33 @@ def _write_phase(
     return bytes(sent), tuple(acks), cycle
 
 
+def _write_one(
+    i: int,
+    msg: I2CMessage,
+    target: I2CTarget,
+    cycle: int,
+    t: CycleTiming,
+    stretch: dict[tuple[int, int], int],
+) -> tuple[bytes, tuple[bool, ...], int]:
+    """:func:`_write_phase` for a single target (same result, none of the per-byte lists)."""
+    data = msg.data
+    step = t.byte
+    write = target.i2c_write
+    acks: list[bool] = []
+    n = 0
+    for byte in data:
+        n += 1
+        cycle += step
+        reply = write(byte, cycle)
+        acks.append(reply.ack)
+        hold = reply.stretch
+        if hold:
+            cycle = _hold(stretch, (i, n), cycle, (hold,))
+        if not reply.ack:
+            break
+    return bytes(data[:n]), tuple(acks), cycle
+
+
 def _read_phase(
     i: int,
     msg: I2CMessage,
@@ -138,6 +167,8 @@ def _read_phase(
 ) -> tuple[bytes, tuple[bool, ...], int]:
     got = bytearray()
     acks: list[bool] = []
+    if len(active) == 1:
+        return _read_one(i, msg, active[0], cycle, t, stretch)
     for j in range(1, msg.length + 1):
         driven = [x.i2c_read(cycle) & BYTE_MASK for x in active]
         if len(set(driven)) > 1:
@@ -151,6 +182,28 @@ def _read_phase(
         acks.append(ack)
         cycle = _hold(stretch, (i, j), cycle, [x.i2c_master_ack(ack, cycle) for x in active])
     return bytes(got), tuple(acks), cycle
+
+
+def _read_one(
+    i: int,
+    msg: I2CMessage,
+    target: I2CTarget,
+    cycle: int,
+    t: CycleTiming,
+    stretch: dict[tuple[int, int], int],
+) -> tuple[bytes, tuple[bool, ...], int]:
+    """:func:`_read_phase` for a single target (nothing to AND or to compare)."""
+    got = bytearray()
+    read, master_ack = target.i2c_read, target.i2c_master_ack
+    step = t.byte
+    length = msg.length
+    for j in range(1, length + 1):
+        got.append(read(cycle) & BYTE_MASK)
+        cycle += step
+        hold = master_ack(j < length, cycle)
+        if hold:
+            cycle = _hold(stretch, (i, j), cycle, (hold,))
+    return bytes(got), tuple(j < length for j in range(1, length + 1)), cycle
 
 
 class VirtualBus(I2CBus):

@@ -28,10 +28,10 @@ from emulator.pic18 import costs
 from emulator.pic18.adc import Adc
 from emulator.pic18.ccp import Ccp
 from emulator.pic18.encoder import EncoderInput
-from emulator.pic18.interrupts import HIGH, InterruptController
+from emulator.pic18.interrupts import GIE_MASK, HIGH, PEIE_MASK, InterruptController
 from emulator.pic18.mssp import MSSP
 from emulator.pic18.ports import Ports
-from emulator.pic18.sfr import Mode, pic18f452_file
+from emulator.pic18.sfr import REG_MASK, Mode, pic18f452_file
 from emulator.pic18.timer0 import Timer0
 from emulator.pic18.timer1 import Timer13
 from emulator.pic18.timer2 import Timer2
@@ -42,6 +42,12 @@ _FOSC_PER_FCY = 4
 #: Back-to-back vectorings without returning to the interrupted code before the model calls
 #: it an interrupt storm (an ISR that never clears its flag): a firmware bug, not a hang.
 MAX_BACK_TO_BACK_ISRS = 100_000
+#: Cycles from the flag to the first ISR instruction, and from its end back to the code it
+#: interrupted, per priority (costs.py).
+_ENTRY_HIGH = costs.INTERRUPT_LATENCY + costs.CONTEXT_SAVE_HIGH
+_ENTRY_LOW = costs.INTERRUPT_LATENCY + costs.CONTEXT_SAVE_LOW
+_LEAVE_HIGH = costs.CONTEXT_RESTORE_HIGH + costs.RETFIE
+_LEAVE_LOW = costs.CONTEXT_RESTORE_LOW + costs.RETFIE
 _IRQ_REGS = ("INTCON", "INTCON2", "INTCON3", "RCON", "PIR1", "PIR2", "PIE1", "PIE2", "IPR1",
              "IPR2")
 
@@ -69,6 +75,8 @@ class PIC18F452:
         self.regs = pic18f452_file(mode=mode)
         self.sfr = self.regs.view
         self.irq = InterruptController(self.regs)
+        self._pending = self.irq.pending
+        self._intcon = self.regs["INTCON"]
         self.timer0 = Timer0(self.regs, self.sched)
         self.timer1 = Timer13(self.regs, self.sched, n=1)
         self.timer3 = Timer13(self.regs, self.sched, n=3)
@@ -81,7 +89,8 @@ class PIC18F452:
         self.encoder = EncoderInput(self.timer0, self.timer1, self.timer3,
                                     notify=self.request_interrupt_check)
         for reg_name in _IRQ_REGS:
-            self.regs.hook(reg_name, write=self._irq_reg_written)
+            self.regs.hook(reg_name, write=self._rcon_written if reg_name == "RCON"
+                           else self._irq_reg_written)
         self.firmware = firmware
         self.isr_high_count = 0
         self.isr_low_count = 0
@@ -156,6 +165,18 @@ class PIC18F452:
             end = s.now + rest
         s.now = end
 
+    def spend_if_quiet(self, cycles: int) -> bool:
+        """Charge ``cycles`` only if no event falls due and no interrupt check is owed within
+        them (then several small ``spend`` calls over them would be the same as one); return
+        whether it did. A fast path for straight code whose pieces nothing can interleave."""
+        s = self.sched
+        end = s.now + cycles
+        if end < s.next_cycle and cycles >= 0 and not self._irq_dirty:
+            s.now = end
+            self.busy_cycles += cycles
+            return True
+        return False
+
     def wait_until(self, predicate: Callable[[], object], *,
                    timeout_cycles: int | None = None) -> bool:
         """A polling loop: jump event to event (servicing ISRs) until ``predicate()`` holds.
@@ -194,7 +215,15 @@ class PIC18F452:
         if self._in_main or self._depth:  # called from firmware context through a peripheral
             self.spend(max(0, cycle - s.now))
             return
-        self._check()
+        self._irq_dirty = False
+        level = self._pending()
+        if level:
+            self._service(level)
+        elif not self._main_due and s.next_cycle > cycle:
+            # Hot path (every bus event of a slave): nothing pending, due or to run.
+            if s.now < cycle:
+                s.now = cycle
+            return
         while True:
             if self._main_due and s.now <= cycle:
                 self._run_main(cycle)
@@ -229,6 +258,14 @@ class PIC18F452:
         self._irq_dirty = True
 
     def _irq_reg_written(self, old: int, new: int) -> None:
+        """A flag, enable or priority bit was written. Only a bit going 0 -> 1 can make an
+        interrupt pending (clearing one never does), so a write that only clears bits (SSPIF
+        in every MSSP ISR, GIEL around a critical section) needs no check at the next step."""
+        if new & ~old:
+            self._irq_dirty = True
+
+    def _rcon_written(self, old: int, new: int) -> None:
+        """RCON.IPEN either way changes which sources are taken (compatibility vs priority)."""
         self._irq_dirty = True
 
     def service_interrupts(self) -> int:
@@ -239,10 +276,13 @@ class PIC18F452:
 
     def _check(self) -> None:
         self._irq_dirty = False
-        pending = self.irq.pending
-        level = pending()
-        if not level:
-            return
+        level = self._pending()
+        if level:
+            self._service(level)
+
+    def _service(self, level: int) -> None:
+        """Vector while an interrupt is pending (``level`` is the first one's)."""
+        pending = self._pending
         storm = 0
         while level:
             storm += 1
@@ -253,26 +293,41 @@ class PIC18F452:
             level = pending()
 
     def _vector(self, level: int) -> None:
-        self.irq.enter(level)
+        """Take one vector: entry (latency, context save), the ISR, context restore, RETFIE."""
+        intcon = self._intcon
+        gie = GIE_MASK if level == HIGH else PEIE_MASK
+        intcon.raw &= ~gie & REG_MASK  # InterruptController.enter, inlined (once per ISR)
         fw = self.firmware
         idle = self._depth == 0 and not self._in_main
         if level == HIGH:
             self.isr_high_count += 1
-            save, restore = costs.CONTEXT_SAVE_HIGH, costs.CONTEXT_RESTORE_HIGH
+            entry, leave = _ENTRY_HIGH, _LEAVE_HIGH
             isr = None if fw is None else fw.isr_high
         else:
             self.isr_low_count += 1
-            save, restore = costs.CONTEXT_SAVE_LOW, costs.CONTEXT_RESTORE_LOW
+            entry, leave = _ENTRY_LOW, _LEAVE_LOW
             isr = None if fw is None else fw.isr_low
+        s = self.sched
         self._depth += 1
         try:
-            self.spend(costs.INTERRUPT_LATENCY + save)
+            # spend(entry) and spend(leave), their hot path inlined (same effect, two calls less)
+            end = s.now + entry
+            if end < s.next_cycle and not self._irq_dirty:
+                s.now = end
+                self.busy_cycles += entry
+            else:
+                self.spend(entry)
             if isr is not None:
                 isr(self)
-            self.spend(restore + costs.RETFIE)
+            end = s.now + leave
+            if end < s.next_cycle and not self._irq_dirty:
+                s.now = end
+                self.busy_cycles += leave
+            else:
+                self.spend(leave)
         finally:
             self._depth -= 1
-        self.irq.retfie(level)
+        intcon.raw |= gie  # InterruptController.retfie
         if self._in_main:
             self._isr_in_pass = True
         elif idle:

@@ -71,12 +71,21 @@ class InterruptController:
         ic = self._intcon.raw
         if not ic & GIE_MASK:
             return NONE
-        if not (ic & (ic >> _INTCON_ENABLE_SHIFT) & _INTCON_FLAGS
-                or self._pir1.raw & self._pie1.raw or self._pir2.raw & self._pie2.raw):
-            ic3 = self._intcon3.raw
-            if not ic3 & (ic3 >> _INTCON3_ENABLE_SHIFT) & _INTCON3_FLAGS:
-                return NONE  # the common case: no flag is both set and enabled
-        ch, cl, ph, pl = self._sources()
+        p1 = self._pir1.raw & self._pie1.raw
+        p2 = self._pir2.raw & self._pie2.raw
+        core = ic & (ic >> _INTCON_ENABLE_SHIFT) & _INTCON_FLAGS
+        ic3 = self._intcon3.raw
+        ext = ic3 & (ic3 >> _INTCON3_ENABLE_SHIFT) & _INTCON3_FLAGS
+        if not (core or p1 or p2 or ext):
+            return NONE  # the common case: no flag is both set and enabled
+        # _sources(), inlined: this runs once per interrupt taken
+        ip2 = self._intcon2.raw
+        prio3 = ic3 >> _INTCON3_PRIO_SHIFT
+        ch = (core & _INT0_FLAG) | (core & ip2 & _TMR0_RB_FLAGS) | (ext & prio3)
+        cl = (core & ~ip2 & _TMR0_RB_FLAGS) | (ext & ~prio3 & 0x03)
+        ip1, ipr2 = self._ipr1.raw, self._ipr2.raw
+        ph = (p1 & ip1) | ((p2 & ipr2) << 8)
+        pl = (p1 & ~ip1) | ((p2 & ~ipr2) << 8)
         if not self._rcon.raw & IPEN_MASK:
             if ch or cl or ((ph or pl) and ic & PEIE_MASK):
                 return HIGH

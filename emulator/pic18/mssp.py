@@ -87,6 +87,9 @@ DEFAULT_MAX_STRETCH = 1_000_000  # cycles (100 ms at 40 MHz)
 STRETCH_POLL_CYCLES = 10
 #: Cycle before any firmware action ("never happened").
 NEVER_BEFORE = -1
+#: The replies without stretch (frozen values, shared: one allocation per run, not per byte).
+_ACK = TargetReply(True)
+_NACK = TargetReply(False)
 
 
 class MsspCpu(Protocol):
@@ -152,11 +155,13 @@ class MSSP:
 
     @property
     def is_master(self) -> bool:
-        return self.enabled and self.mode == SSPM_MASTER
+        con1 = self._con1.raw
+        return bool(con1 & SSPEN) and con1 & SSPM_MASK == SSPM_MASTER
 
     @property
     def is_slave(self) -> bool:
-        return self.enabled and self.mode in SLAVE_MODES
+        con1 = self._con1.raw
+        return bool(con1 & SSPEN) and con1 & SSPM_MASK in SLAVE_MODES
 
     @property
     def bit_cycles(self) -> int:
@@ -335,9 +340,11 @@ class MSSP:
     # -- slave: the I2CTarget hooks ------------------------------------------------------------
     def _advance(self, cycle: int) -> None:
         """Bring this MCU to the bus event's cycle; with a CPU, pending ISRs run now."""
-        if self.cpu is not None:
-            self.cpu.run_until(max(cycle, self.sched.now))
-        elif cycle > self.sched.now:
+        cpu = self.cpu
+        now = self.sched.now
+        if cpu is not None:
+            cpu.run_until(cycle if cycle > now else now)
+        elif cycle > now:
             self.sched.run_until(cycle)
 
     def _bf_at(self, cycle: int) -> bool:
@@ -347,6 +354,7 @@ class MSSP:
         return bool(self._con1.raw & SSPOV) or self._sspov_cleared_at > cycle
 
     def _interrupt(self, cycle: int) -> None:
+        """SSPIF at the bus event: the ISR runs now (the MCU is already at ``cycle``)."""
         self._pir1.raw |= self._sspif
         self._advance(cycle)
 
@@ -388,12 +396,13 @@ class MSSP:
     def _receive(self, byte: int, cycle: int, status: int) -> bool:
         """Load a received byte if BF = 0 and SSPOV = 0 as of ``cycle``; SSPIF either way."""
         self._advance(cycle)
-        bf, ov = self._bf_at(cycle), self._sspov_at(cycle)
-        ack = not bf and not ov
-        self._stat.raw = (self._stat.raw & ~(D_A | R_W) | status) & BYTE_MASK
+        stat = self._stat
+        bf = bool(stat.raw & BF) or self._bf_cleared_at > cycle  # _bf_at, inlined (hot)
+        ack = not bf and not self._sspov_at(cycle)
+        stat.raw = (stat.raw & ~(D_A | R_W) | status) & BYTE_MASK
         if ack:
             self._buf.raw = byte
-            self._stat.raw |= BF
+            stat.raw |= BF
         elif bf:
             self._con1.raw |= SSPOV
         return ack
@@ -404,14 +413,14 @@ class MSSP:
         if ack and (read or self._con2.raw & SEN):
             return TargetReply(True, self._hold_until_ckp(cycle))
         self._interrupt(cycle)
-        return TargetReply(ack)
+        return _ACK if ack else _NACK
 
     def i2c_write(self, byte: int, cycle: int) -> TargetReply:
         ack = self._receive(byte, cycle, D_A)
         if ack and self._con2.raw & SEN:
             return TargetReply(True, self._hold_until_ckp(cycle))
         self._interrupt(cycle)
-        return TargetReply(ack)
+        return _ACK if ack else _NACK
 
     def i2c_read(self, cycle: int) -> int:
         self._advance(cycle)

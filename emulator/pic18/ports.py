@@ -20,6 +20,8 @@ class Ports:
     def __init__(self, regs: SfrFile) -> None:
         self._regs = regs
         self._inputs = dict.fromkeys(PORT_NAMES, 0)
+        #: (TRISx, LATx) of each port, looked up once (output() runs at every actuator check).
+        self._dir_lat = {p: (regs[f"TRIS{p}"], regs[f"LAT{p}"]) for p in PORT_NAMES}
         for p in PORT_NAMES:
             regs.hook(f"PORT{p}", read=self._reader(p), write=self._writer(p))
 
@@ -54,10 +56,13 @@ class Ports:
 
     def output(self, port: str, bit: int) -> int | None:
         """Driven level of one pin, or None when it is an input (high impedance)."""
-        self._check(port)
-        if self._regs[f"TRIS{port}"].raw >> bit & 1:
+        regs = self._dir_lat.get(port)
+        if regs is None:
+            self._check(port)
+        tris, lat = regs  # type: ignore[misc]
+        if tris.raw >> bit & 1:
             return None
-        return self._regs[f"LAT{port}"].raw >> bit & 1
+        return lat.raw >> bit & 1
 
     @staticmethod
     def _check(port: str) -> None:

@@ -226,7 +226,8 @@ def _with_bit_aliases(fields: Iterable[Field]) -> list[Field]:
 
 def _make_bits_view(register: Register) -> Any:
     """A tiny class whose properties are this register's fields (``PIR1bits.SSPIF``)."""
-    setters: dict[str, Callable[[int], None]] = {}
+    #: name -> (position, field mask, mask of the other bits), for the setter.
+    layout: dict[str, tuple[int, int, int]] = {}
     ns: dict[str, Any] = {"__slots__": ()}
     write = register.write
     rmask = register._rmask
@@ -239,22 +240,20 @@ def _make_bits_view(register: Register) -> Any:
             h = register.read_hook
             return ((register.raw & rmask if h is None else h()) >> _p) & _m
 
-        def setter(v: int, _p: int = pos, _m: int = fmask, _k: int = REG_MASK & ~mask,
-                   _n: str = f.name) -> None:
-            if not 0 <= v <= _m:
-                raise ValueError(f"{register.name}.{_n}: {v!r} does not fit the field")
-            h = register.read_hook
-            write(((register.raw & rmask if h is None else h()) & _k) | (v << _p))
-
         ns[f.name] = property(getter)
-        setters[f.name] = setter
+        layout[f.name] = (pos, fmask, REG_MASK & ~mask)
 
     def __setattr__(_self: object, name: str, v: int) -> None:
-        s = setters.get(name)
-        if s is None:
+        # One call per bit write (BSF/BCF): read-modify-write through the register's hooks.
+        f = layout.get(name)
+        if f is None:
             register._file.violation(f"{register.name}: no bit field {name!r}")
             return
-        s(v)
+        p, m, k = f
+        if not 0 <= v <= m:
+            raise ValueError(f"{register.name}.{name}: {v!r} does not fit the field")
+        h = register.read_hook
+        write(((register.raw & rmask if h is None else h()) & k) | (v << p))
 
     def __getattr__(_self: object, name: str) -> int:
         register._file.violation(f"{register.name}: no bit field {name!r}")
