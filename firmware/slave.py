@@ -82,6 +82,8 @@ TMR3_RELOAD = TMR3_START + (_RELOAD_WRITE_OFFSET + RELOAD_PAD) // TMR3_PRESCALE
 
 #: BRA back to the top of ``while (1)``.
 LOOP_BRANCH = 2
+#: A pass of ``while (1)`` with nothing to do: two flag tests and the branch back.
+_IDLE_PASS = 2 * costs.BIT_TEST_BRANCH + LOOP_BRANCH
 #: MOVF + RRNCF x2 + ANDLW + MOVWF: CCPR1L = mag >> 2.
 _DUTY_HIGH_CYCLES = 5
 #: MOVF + ANDLW + SWAPF + IORLW + MOVWF: CCP1CON = PWM | (mag & 3) << 4.
@@ -166,8 +168,15 @@ class SlaveFirmware:
         self.smbus.service(mcu)
 
     def main_loop(self, mcu: PIC18F452) -> None:
-        """One pass of ``while (1)``: apply a new LATCH, then the tick's work."""
+        """One pass of ``while (1)``: apply a new LATCH, then the tick's work.
+
+        A pass with nothing to do (after most MSSP interrupts) charges its two tests and the
+        branch at once when no event or interrupt can fall within them: the flags cannot
+        change in between, so that is the same as charging them one by one.
+        """
         ram = self.ram
+        if not (ram.latched or ram.tick_pending) and mcu.spend_if_quiet(_IDLE_PASS):
+            return
         mcu.spend(costs.BIT_TEST_BRANCH)
         if ram.latched:
             ram.latched = 0

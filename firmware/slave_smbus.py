@@ -107,35 +107,41 @@ class SmbusSlave:
 
     # -- the handler -------------------------------------------------------------------------
     def service(self, mcu: PIC18F452) -> None:
-        """One SSPIF (already tested and cleared by the ISR)."""
+        """One SSPIF (already tested and cleared by the ISR).
+
+        Cycles are charged per straight run of code between two SFR accesses (one ``spend``
+        for the tests and stores in between): the same as charging each statement, since
+        nothing else can see the clock or this handler's state in between.
+        """
         r = mcu.sfr
         spend = mcu.spend
         stat = r.SSPSTAT
         con1 = r.SSPCON1
-        spend(costs.MOVFF + costs.BIT_TEST_BRANCH)  # stat = SSPSTAT; if (SSPOV)
         if con1 & SSPOV and self.state != Rx.REJECT:
+            spend(costs.MOVFF + costs.BIT_TEST_BRANCH)  # stat = SSPSTAT; if (SSPOV)
             self._overflow(mcu, stat)
             return
-        spend(costs.BIT_TEST_BRANCH)  # if (BF)
         if stat & BF:
+            spend(costs.MOVFF + 2 * costs.BIT_TEST_BRANCH)  # ...; if (BF)
             byte = r.SSPBUF
-            spend(STORE + costs.BIT_TEST_BRANCH)  # b = SSPBUF; if (!D_A)
-            if not stat & D_A:
-                spend(costs.BIT_TEST_BRANCH)  # if (R_W)
+            if not stat & D_A:  # b = SSPBUF; if (!D_A) { if (R_W) ...
                 if stat & R_W:
-                    self._read_address(mcu, byte)
+                    self._read_address(mcu, byte, STORE + 2 * costs.BIT_TEST_BRANCH)
                 else:
+                    spend(STORE + 2 * costs.BIT_TEST_BRANCH)
                     self._write_address(mcu, byte)
             else:
-                self._data(mcu, byte)
+                self._data(mcu, byte, STORE + costs.BIT_TEST_BRANCH)
             return
-        spend(costs.BIT_TEST_BRANCH)  # if (R_W): the master ACKed, load the next byte
-        if stat & R_W:
-            spend(DISPATCH)
+        if stat & R_W:  # if (R_W): the master ACKed, load the next byte
+            tests = costs.MOVFF + 3 * costs.BIT_TEST_BRANCH + DISPATCH
             if self.state in (Rx.TX, Rx.TX_FILL):  # (REJECT: a NACKed read address)
-                self._transmit_next(mcu)
+                self._transmit_next(mcu, tests)
+            else:
+                spend(tests)
             return
-        spend(costs.BIT_TEST_BRANCH)  # if (P): STOP; else START or the master's final NACK
+        # if (P): STOP; else START or the master's final NACK
+        spend(costs.MOVFF + 4 * costs.BIT_TEST_BRANCH)
         if stat & P_BIT:
             self._stop(mcu)
 
@@ -172,13 +178,14 @@ class SmbusSlave:
         spend(COMPARE_LITERAL + STATE_SET)
         self.state = Rx.GC_OPCODE if byte == GENERAL_CALL << 1 else Rx.REGISTER
 
-    def _data(self, mcu: PIC18F452, byte: int) -> None:
+    def _data(self, mcu: PIC18F452, byte: int, owed: int) -> None:
+        """A data byte; ``owed``: the caller's cycles since SSPBUF, charged with these."""
         spend = mcu.spend
-        spend(DISPATCH)
+        owed += DISPATCH
         s = self.state
         if s == Rx.REGISTER:
             self._crc(mcu, byte)
-            spend(COMPARE_LITERAL)
+            spend(owed + COMPARE_LITERAL)
             if byte == Register.COMMAND:
                 spend(STATE_SET)
                 self.state = Rx.CMD_SEQ
@@ -192,33 +199,33 @@ class SmbusSlave:
             self._reject(mcu, flag=True)
         elif s == Rx.CMD_SEQ:
             self.rx_seq = byte
-            self._crc(mcu, byte)
-            spend(STORE + STATE_SET)
+            self.crc = CRC8_TABLE[self.crc ^ byte]
+            spend(owed + CRC_UPDATE + STORE + STATE_SET)
             self.state = Rx.CMD_FLAGS
         elif s == Rx.CMD_FLAGS:
-            spend(costs.SFR_READ + costs.BIT_TEST_BRANCH + 1)  # MOVF; ANDLW; BNZ
+            spend(owed + costs.SFR_READ + costs.BIT_TEST_BRANCH + 1)  # MOVF; ANDLW; BNZ
             if byte & CMD_RESERVED:
                 self._reject(mcu, flag=True)
                 return
             self.rx_flags = byte
-            self._crc(mcu, byte)
-            spend(STORE + STATE_SET)
+            self.crc = CRC8_TABLE[self.crc ^ byte]
+            spend(CRC_UPDATE + STORE + STATE_SET)
             self.state = Rx.CMD_TQ_LO
         elif s == Rx.CMD_TQ_LO:
             self.rx_tq_lo = byte
-            self._crc(mcu, byte)
-            spend(STORE + STATE_SET)
+            self.crc = CRC8_TABLE[self.crc ^ byte]
+            spend(owed + CRC_UPDATE + STORE + STATE_SET)
             self.state = Rx.CMD_TQ_HI
         elif s == Rx.CMD_TQ_HI:
             self.rx_tq_hi = byte
-            self._crc(mcu, byte)
-            spend(STORE + STATE_SET)
+            self.crc = CRC8_TABLE[self.crc ^ byte]
+            spend(owed + CRC_UPDATE + STORE + STATE_SET)
             self.state = Rx.CMD_PEC
         elif s == Rx.CMD_PEC:
-            self._check_pec(mcu, byte, Rx.DONE_COMMAND)
+            self._check_pec(mcu, byte, Rx.DONE_COMMAND, owed)
         elif s == Rx.GC_OPCODE:
-            self._crc(mcu, byte)
-            spend(COMPARE_LITERAL)
+            self.crc = CRC8_TABLE[self.crc ^ byte]
+            spend(owed + CRC_UPDATE + COMPARE_LITERAL)
             if byte != LATCH_OPCODE:
                 self._reject(mcu, flag=False)  # another general call: not for us
                 return
@@ -226,17 +233,19 @@ class SmbusSlave:
             self.state = Rx.GC_SEQ
         elif s == Rx.GC_SEQ:
             self.rx_seq = byte
-            self._crc(mcu, byte)
-            spend(STORE + STATE_SET)
+            self.crc = CRC8_TABLE[self.crc ^ byte]
+            spend(owed + CRC_UPDATE + STORE + STATE_SET)
             self.state = Rx.GC_PEC
         elif s == Rx.GC_PEC:
-            self._check_pec(mcu, byte, Rx.DONE_LATCH)
-        elif s != Rx.REJECT:
-            # bytes after a complete frame, after the STATUS pointer, or outside any frame
-            self._reject(mcu, flag=True)
+            self._check_pec(mcu, byte, Rx.DONE_LATCH, owed)
+        else:
+            spend(owed)
+            if s != Rx.REJECT:
+                # bytes after a complete frame, after the STATUS pointer, or outside any frame
+                self._reject(mcu, flag=True)
 
-    def _check_pec(self, mcu: PIC18F452, byte: int, done: Rx) -> None:
-        mcu.spend(costs.SFR_READ + 1 + costs.BIT_TEST_BRANCH)
+    def _check_pec(self, mcu: PIC18F452, byte: int, done: Rx, owed: int) -> None:
+        mcu.spend(owed + costs.SFR_READ + 1 + costs.BIT_TEST_BRANCH)
         if byte != self.crc:  # MOVF crc,W; CPFSEQ; BRA
             self._reject(mcu, flag=True)
             return
@@ -298,52 +307,53 @@ class SmbusSlave:
         # 9 MOVFF for the bytes; flags: CLRF + 6 x (BTFSC + BSF)
         mcu.spend(9 * STORE + 1 + 6 * costs.BIT_TEST_BRANCH)
 
-    def _release(self, mcu: PIC18F452, byte: int) -> None:
-        """Load SSPBUF and set CKP: the stretch ends here."""
+    def _release(self, mcu: PIC18F452, byte: int, owed: int = 0) -> None:
+        """Load SSPBUF and set CKP: the stretch ends here. ``owed``: the caller's cycles since
+        its last SFR access, charged together with the load."""
         r = mcu.sfr
-        mcu.spend(TX_LOAD)
+        mcu.spend(owed + TX_LOAD)
         r.SSPBUF = byte
         mcu.spend(costs.BIT_SET)
         r.SSPCON1bits.CKP = 1
 
-    def _read_address(self, mcu: PIC18F452, byte: int) -> None:
+    def _read_address(self, mcu: PIC18F452, byte: int, owed: int) -> None:
         spend = mcu.spend
-        spend(COMPARE_LITERAL)
+        owed += COMPARE_LITERAL
         if self.state != Rx.STATUS_PTR:  # a read without the STATUS pointer: bad frame
-            self._release(mcu, FILL_BYTE)
+            self._release(mcu, FILL_BYTE, owed)
             self.ram.f_pec = 1
             self.frames_bad += 1
             spend(costs.BIT_SET + STATE_SET)
             self.state = Rx.TX_FILL
             return
         first = self.snapshot[0]
-        self._release(mcu, first)
+        self._release(mcu, first, owed)
         self.tx_index = 1
         self._crc(mcu, byte)  # after CKP: the PEC update does not stretch SCL
         self._crc(mcu, first)
         spend(STATE_SET)
         self.state = Rx.TX
 
-    def _transmit_next(self, mcu: PIC18F452) -> None:
-        spend = mcu.spend
+    def _transmit_next(self, mcu: PIC18F452, owed: int) -> None:
+        """The master ACKed: load the next byte. ``owed``: the caller's cycles since SSPSTAT."""
         if self.state != Rx.TX:
-            self._release(mcu, FILL_BYTE)
+            self._release(mcu, FILL_BYTE, owed)
             return
         i = self.tx_index
-        spend(COMPARE_LITERAL)
+        owed += COMPARE_LITERAL
         if i < STATUS_BODY_LEN:
             b = self.snapshot[i]
-            self._release(mcu, b)
+            self._release(mcu, b, owed)
             self.tx_index = i + 1
             self._crc(mcu, b)
             return
-        spend(COMPARE_LITERAL)
+        owed += COMPARE_LITERAL
         if i == STATUS_BODY_LEN:
-            self._release(mcu, self.crc)
+            self._release(mcu, self.crc, owed)
             self.tx_index = i + 1
             self.frames_ok += 1
             return
-        self._release(mcu, FILL_BYTE)
+        self._release(mcu, FILL_BYTE, owed)
 
 
 def _int16(u: int) -> int:
