@@ -17,7 +17,7 @@ beyond its format is clamped and counted. Formats: firmware/law_formats.py, docs
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, fields
 
 from firmware.fixedpoint import costs
 from firmware.fixedpoint.alu import WRAP, Alu, CycleSink
@@ -333,7 +333,10 @@ class FixedLaw:
     def _advance(self, out: FixedOutput, start: int) -> FixedOutput:
         self.beta1, self.beta2 = out.beta1_next, out.beta2_next
         self.s_hat = self.alu.add(self.s_hat, self.ds, self.f.s, name="s_hat")
-        return replace(out, cycles=self._tee.cycles - start)
+        # ``out`` was just built by evaluate and nobody holds it yet: set its cycles in place
+        # (dataclasses.replace of 28 fields cost ~7 us, a tenth of the step).
+        object.__setattr__(out, "cycles", self._tee.cycles - start)
+        return out
 
     def step(
         self, adc_counts: tuple[int, int, int], speed_raw_r: int, speed_raw_l: int

@@ -83,10 +83,11 @@ class PcapWriter:
         """One packet for one message, stamped ``t_ns`` (virtual ns since the run began)."""
         if t_ns < 0:
             raise FieldRangeError("t_ns", f"{t_ns} is negative")
-        wire = bytes([msg.message.address_byte]) + msg.data
+        m = msg.message
+        wire = bytes((m.address_byte,)) + msg.data
         n = PSEUDO_HEADER_LEN + len(wire)
         sec, nsec = divmod(t_ns, NS_PER_S)
-        self._fp.write(record_image(sec, nsec, n, self.bus, msg.message.flags, wire))
+        self._fp.write(record_image(sec, nsec, n, self.bus, m.flags, wire))
 
     def transaction(
         self,
@@ -99,11 +100,17 @@ class PcapWriter:
         """Every message of ``result``; with ``timing`` each is stamped at its own (repeated)
         START by the bus timing rule, otherwise all at ``t_ns``."""
         t = t_ns
+        if timing is None:
+            for m in result.messages:
+                self.message(t, m)
+            return
+        start_ns, byte_ns = timing.start_ns, timing.byte_ns
+        per_message: dict[int, int] = {}
+        for (mi, _), v in (stretch or {}).items():
+            per_message[mi] = per_message.get(mi, 0) + v
         for i, m in enumerate(result.messages):
             self.message(t, m)
-            if timing is not None:
-                t += timing.start_ns + timing.byte_ns * m.wire_bytes
-                t += sum(v for (mi, _), v in (stretch or {}).items() if mi == i)
+            t += start_ns + byte_ns * m.wire_bytes + per_message.get(i, 0)
 
     def flush(self) -> None:
         self._fp.flush()

@@ -75,6 +75,10 @@ _SUB = {WRAP: _by_bytes("sub_wrap"), SAT: _by_bytes("sub_sat")}
 # Wrapping negate is the NEGN sequence alone (datasheet: COMF per byte, INCF, MOVLW, ADDWFC per
 # upper byte = 2n + 1); the saturating one is the measured routine.
 _NEG = {WRAP: {n: 2 * n + 1 for n in (1, 2, 3, 4)}, SAT: _by_bytes("neg_sat")}
+# Per-mode views of the tables above: an Enum key hashes in Python (Enum.__hash__), and the
+# law does ~60 of these lookups per tick; ``mode is SAT`` picks the table instead.
+_ADD_SAT, _ADD_WRAP = _ADD[SAT], _ADD[WRAP]
+_SUB_SAT, _SUB_WRAP = _SUB[SAT], _SUB[WRAP]
 _NARROW = {
     (n, m): costs.inline(f"sat{n * BYTE_BITS}to{m * BYTE_BITS}")
     for n, m in ((2, 1), (3, 1), (3, 2), (4, 1), (4, 2), (4, 3), (8, 1), (8, 2), (8, 3), (8, 4))
@@ -110,10 +114,10 @@ class Alu:
         self.recorder = recorder
         self._spend = self.sink.spend
         self._bam: dict[Q, tuple[int, int, int]] = {}
-        #: (id fa, id fb, id fout, mode) -> (fa, fb, fout, shift, cost): a law uses a handful of
+        #: (id fa, id fb, id fout, SAT?) -> (fa, fb, fout, shift, cost): a law uses a handful of
         #: format triples, so the cost is computed once per triple (the objects are kept and
         #: compared by identity, so a reused id can never pick a stale entry).
-        self._mul_plan: dict[tuple[int, int, int, Overflow], tuple[Q, Q, Q, int, int]] = {}
+        self._mul_plan: dict[tuple[int, int, int, bool], tuple[Q, Q, Q, int, int]] = {}
 
     # -- bookkeeping ---------------------------------------------------------------------------
 
@@ -148,12 +152,12 @@ class Alu:
 
     def add(self, a: int, b: int, fmt: Q, *, mode: Overflow = SAT, name: str | None = None) -> int:
         """a + b, both in ``fmt``."""
-        self._spend(_ADD[mode][fmt.nbytes])
+        self._spend((_ADD_SAT if mode is SAT else _ADD_WRAP)[fmt.nbytes])
         return self._fit(a + b, fmt, mode, name)
 
     def sub(self, a: int, b: int, fmt: Q, *, mode: Overflow = SAT, name: str | None = None) -> int:
         """a - b, both in ``fmt``."""
-        self._spend(_SUB[mode][fmt.nbytes])
+        self._spend((_SUB_SAT if mode is SAT else _SUB_WRAP)[fmt.nbytes])
         return self._fit(a - b, fmt, mode, name)
 
     def neg(self, a: int, fmt: Q, *, mode: Overflow = SAT, name: str | None = None) -> int:
@@ -167,13 +171,14 @@ class Alu:
             name: str | None = None) -> int:
         """a * b into ``fout``: exact product (16x16->32 or 32x32->64), dropped fraction bits
         rounded half up, then saturated or wrapped to ``fout``."""
-        plan = self._mul_plan.get((id(fa), id(fb), id(fout), mode))
+        key = (id(fa), id(fb), id(fout), mode is SAT)
+        plan = self._mul_plan.get(key)
         if plan is not None and plan[0] is fa and plan[1] is fb and plan[2] is fout:
             shift = plan[3]
             self._spend(plan[4])
             return self._fit(shr_round(a * b, shift), fout, mode, name)
         shift, cost = self._mul_cost(fa, fb, fout, mode)
-        self._mul_plan[(id(fa), id(fb), id(fout), mode)] = (fa, fb, fout, shift, cost)
+        self._mul_plan[key] = (fa, fb, fout, shift, cost)
         self._spend(cost)
         return self._fit(shr_round(a * b, shift), fout, mode, name)
 

@@ -41,7 +41,9 @@ class RangeRecorder:
 
     def observe(self, name: str, raw: int, fmt: Q) -> None:
         """Record a value; a raw value outside ``fmt`` counts as an overflow too."""
-        st = self._stats(name, fmt)
+        st = self._vars.get(name)
+        if st is None or st.fmt is not fmt:  # the common case (same name, same format) inline
+            st = self._stats(name, fmt)
         if st.count == 0:
             st.min_raw = st.max_raw = raw
         elif raw < st.min_raw:
