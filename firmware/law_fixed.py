@@ -88,7 +88,11 @@ class FixedOutput:
     def si(self) -> dict[str, float]:
         """Every output in SI (same keys as :class:`firmware.reference.ControlOutput` where the
         two share a quantity)."""
-        return {name: self.value(name) for name in VARIABLE_GROUP}
+        fmts = self.formats  # value() inlined: 27 names per tick on the master
+        return {
+            name: getattr(self, name) / (1 << getattr(fmts, group).frac_bits)
+            for name, group in VARIABLE_GROUP.items()
+        }
 
 
 RAW_FIELDS = tuple(f.name for f in fields(FixedOutput) if f.name not in ("formats", "cycles"))

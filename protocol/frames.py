@@ -615,10 +615,10 @@ def build_latch(seq: int) -> bytes:
     return _build(LatchWire, "latch", {"seq": seq})
 
 
-@lru_cache(maxsize=BYTE_MASK + 1)
 def _latch_image(seq: int) -> bytes:
-    """LatchWire's build of an in-range ``seq`` (256 values, each built once by construct)."""
-    return _build(LatchWire, "latch", {"seq": seq})
+    """LatchWire's image of an in-range ``seq``: general-call address, opcode, seq, PEC."""
+    body = bytes((GENERAL_CALL << 1, LATCH_OPCODE, seq))
+    return body + bytes((pec(body),))
 
 
 def parse_latch(data: bytes) -> int:

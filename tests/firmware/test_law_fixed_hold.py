@@ -1,4 +1,4 @@
-"""FixedLaw hands a step's cycles to its sink as one block (firmware/law_fixed.py _Tee)."""
+"""FixedLaw's fast paths: a step's cycles reach the sink as one block (_Tee); si() inlined."""
 
 from __future__ import annotations
 
@@ -41,3 +41,10 @@ def test_fixed_law_step_error_still_releases_held_cycles() -> None:
         pass
     law.evaluate(10, -20, 30, 400, 5, 0, law.beta1, law.beta2)
     assert len(sink.calls) > 1  # forwarding again after the failed step
+
+
+def test_fixed_output_si_equals_value_of_each_name() -> None:
+    law = FixedLaw(ControllerGains(), sensor="touch")
+    out = law.step((700, 400, 512), -300, 250)
+    si = out.si()
+    assert si == {name: out.value(name) for name in si} and len(si) > 20
