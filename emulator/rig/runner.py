@@ -199,9 +199,13 @@ def run_rig(
     pacer = _Pacer(cfg.run.tick, realtime)
     mode: Mode = "inprocess" if cfg.rig.mode == "inprocess" else "multiprocess"
     cpus = None
+    own_affinity = None
     if mode == "multiprocess" and hasattr(os, "sched_getaffinity"):
-        # One CPU for all nodes: strictly alternating lockstep wakes faster on one core.
-        cpus = {min(os.sched_getaffinity(0))}
+        # One CPU for the conductor and all nodes: lockstep strictly alternates, and a wake-up
+        # on the same core costs ~15 us against ~60 us across cores (docs/performance.md).
+        own_affinity = os.sched_getaffinity(0)
+        cpus = {min(own_affinity)}
+        os.sched_setaffinity(0, cpus)
     loads = {name: _Load() for name in ("master", "slave_r", "slave_l")}
     bus_util = _Load()
     wall0 = time.perf_counter()
@@ -214,6 +218,8 @@ def run_rig(
         except BaseException:
             if bridged is not None:
                 bridged.slaves.close()
+            if own_affinity is not None:
+                os.sched_setaffinity(0, own_affinity)
             raise
         slaves = ConductorSlaves(conductor) if bridged is None else bridged.slaves
         try:
@@ -267,6 +273,8 @@ def run_rig(
         finally:
             slaves.close()
             conductor.close()
+            if own_affinity is not None:
+                os.sched_setaffinity(0, own_affinity)
     wall = time.perf_counter() - wall0
     summary = _summary(cfg, out, loads, bus_util, stats, pacer, wall, n_ticks)
     write_summary(out / "summary.json", summary)
