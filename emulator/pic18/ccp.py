@@ -68,11 +68,15 @@ class Ccp:
         return self.pwm_enabled and self._t2.on and not self._trisc.raw & self._pin_mask
 
     def duty_fraction(self) -> float:
-        """Fraction of each PWM period the pin is high (0.0 .. 1.0), for the plant coupling."""
-        if not self.output_driven():
+        """Fraction of each PWM period the pin is high (0.0 .. 1.0), for the plant coupling.
+        (``output_driven`` and ``duty_value`` inlined: the rig reads this after every event.)"""
+        con = self._con.raw
+        if (con & _PWM_MODE) != _PWM_MODE or not self._t2.on \
+                or self._trisc.raw & self._pin_mask:
             return 0.0
         full = 4 * (self._pr2.raw + 1)
-        return min(self.duty_value() / full, 1.0)
+        dc = (self._rl.raw << _DC_LSB_BITS) | ((con >> _DCB_SHIFT) & _DCB_MASK)
+        return min(dc / full, 1.0)
 
     def frequency_hz(self, fcy_hz: int) -> float:
         return fcy_hz / self.period_cycles()

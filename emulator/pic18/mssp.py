@@ -198,13 +198,14 @@ class MSSP:
         return self._buf.raw
 
     def _write_sspbuf(self, old: int, new: int) -> None:
-        if self.is_master:
+        con1 = self._con1.raw  # is_master / is_slave, inlined (every slave transmit byte)
+        if con1 & SSPEN and con1 & SSPM_MASK == SSPM_MASTER:
             if self._busy or self._con2.raw & SEQUENCE_MASK:
                 self._buf.raw = old
                 self._con1.raw |= WCOL
                 return
             self._master_write(new)
-        elif self.is_slave:
+        elif con1 & SSPEN and con1 & SSPM_MASK in SLAVE_MODES:
             self._stat.raw |= BF  # loaded for slave transmit
 
     def _write_con2(self, old: int, new: int) -> None:
@@ -354,9 +355,14 @@ class MSSP:
         return bool(self._con1.raw & SSPOV) or self._sspov_cleared_at > cycle
 
     def _interrupt(self, cycle: int) -> None:
-        """SSPIF at the bus event: the ISR runs now (the MCU is already at ``cycle``)."""
+        """SSPIF at the bus event: the ISR runs now (``_advance`` inlined: once per byte)."""
         self._pir1.raw |= self._sspif
-        self._advance(cycle)
+        cpu = self.cpu
+        now = self.sched.now
+        if cpu is not None:
+            cpu.run_until(cycle if cycle > now else now)
+        elif cycle > now:
+            self.sched.run_until(cycle)
 
     def _hold_until_ckp(self, cycle: int) -> int:
         """CKP was cleared at ``cycle``: run firmware until it sets CKP; return the stretch."""
@@ -373,7 +379,8 @@ class MSSP:
         return max(0, self._ckp_set_at - cycle)
 
     def responds_to(self, addr: int) -> bool:
-        if not self.is_slave:
+        con1 = self._con1.raw  # is_slave, inlined (once per message)
+        if not (con1 & SSPEN and con1 & SSPM_MASK in SLAVE_MODES):
             return False
         if addr == GENERAL_CALL:
             return bool(self._con2.raw & GCEN)
@@ -386,19 +393,26 @@ class MSSP:
         self._condition(cycle, P_BIT, S_BIT)
 
     def _condition(self, cycle: int, set_bit: int, clear_bit: int) -> None:
-        if not self.is_slave:
+        con1 = self._con1.raw  # is_slave and mode, inlined (every START and STOP)
+        if not (con1 & SSPEN and con1 & SSPM_MASK in SLAVE_MODES):
             return
         self._advance(cycle)
         self._stat.raw = (self._stat.raw | set_bit) & ~clear_bit & BYTE_MASK
-        if self.mode == SSPM_SLAVE7_SP:
+        if con1 & SSPM_MASK == SSPM_SLAVE7_SP:
             self._interrupt(cycle)
 
     def _receive(self, byte: int, cycle: int, status: int) -> bool:
         """Load a received byte if BF = 0 and SSPOV = 0 as of ``cycle``; SSPIF either way."""
-        self._advance(cycle)
+        cpu = self.cpu  # _advance(cycle), inlined (every byte)
+        now = self.sched.now
+        if cpu is not None:
+            cpu.run_until(cycle if cycle > now else now)
+        elif cycle > now:
+            self.sched.run_until(cycle)
         stat = self._stat
-        bf = bool(stat.raw & BF) or self._bf_cleared_at > cycle  # _bf_at, inlined (hot)
-        ack = not bf and not self._sspov_at(cycle)
+        # _bf_at and _sspov_at, inlined (every byte)
+        bf = bool(stat.raw & BF) or self._bf_cleared_at > cycle
+        ack = not bf and not (self._con1.raw & SSPOV or self._sspov_cleared_at > cycle)
         stat.raw = (stat.raw & ~(D_A | R_W) | status) & BYTE_MASK
         if ack:
             self._buf.raw = byte
@@ -423,12 +437,22 @@ class MSSP:
         return _ACK if ack else _NACK
 
     def i2c_read(self, cycle: int) -> int:
-        self._advance(cycle)
+        cpu = self.cpu  # _advance(cycle), inlined (every byte)
+        now = self.sched.now
+        if cpu is not None:
+            cpu.run_until(cycle if cycle > now else now)
+        elif cycle > now:
+            self.sched.run_until(cycle)
         self._stat.raw &= ~BF & BYTE_MASK  # shifted out
         return self._buf.raw
 
     def i2c_master_ack(self, ack: bool, cycle: int) -> int:
-        self._advance(cycle)
+        cpu = self.cpu  # _advance(cycle), inlined (every byte)
+        now = self.sched.now
+        if cpu is not None:
+            cpu.run_until(cycle if cycle > now else now)
+        elif cycle > now:
+            self.sched.run_until(cycle)
         if not ack:  # master NACK ends the read: slave logic resets (AN734 state 5)
             self._stat.raw = (self._stat.raw | D_A) & ~R_W & BYTE_MASK
             self._interrupt(cycle)

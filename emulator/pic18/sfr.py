@@ -231,6 +231,8 @@ def _make_bits_view(register: Register) -> Any:
     ns: dict[str, Any] = {"__slots__": ()}
     write = register.write
     rmask = register._rmask
+    chk, umask, ureset = register._chk, register._umask, register._ureset
+    keep, wmask, rcmask = register._keep, register._wmask, register._rcmask
     for f in register.fields.values():
         pos, fmask, mask = f.pos, (1 << f.width) - 1, f.mask
 
@@ -253,7 +255,17 @@ def _make_bits_view(register: Register) -> Any:
         if not 0 <= v <= m:
             raise ValueError(f"{register.name}.{name}: {v!r} does not fit the field")
         h = register.read_hook
-        write(((register.raw & rmask if h is None else h()) & k) | (v << p))
+        value = ((register.raw & rmask if h is None else h()) & k) | (v << p)
+        if value & chk or (value & umask) != ureset:
+            write(value)  # refused or unmodelled bits: the full path reports them
+            return
+        # Register.write's common case, inlined (one call less per BSF/BCF)
+        old = register.raw
+        new = (old & keep) | (value & wmask) | (old & value & rcmask)
+        register.raw = new
+        hook = register.write_hook
+        if hook is not None:
+            hook(old, new)
 
     def __getattr__(_self: object, name: str) -> int:
         register._file.violation(f"{register.name}: no bit field {name!r}")
