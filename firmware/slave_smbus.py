@@ -345,7 +345,8 @@ class SmbusSlave:
             b = self.snapshot[i]
             self._release(mcu, b, owed)
             self.tx_index = i + 1
-            self._crc(mcu, b)
+            self.crc = CRC8_TABLE[self.crc ^ b]  # after CKP: does not stretch SCL
+            mcu.spend(CRC_UPDATE)
             return
         owed += COMPARE_LITERAL
         if i == STATUS_BODY_LEN:
