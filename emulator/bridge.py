@@ -20,6 +20,7 @@ end the bridge cleanly (exit 0): the advertisement and socket are removed, the p
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import os
 import select
@@ -273,6 +274,8 @@ def main_bridge(args: argparse.Namespace) -> int:
     try:
         print(f"bridge-emulator: Bus Pirate on {bridge.pty}", flush=True)
         print(f"bridge-emulator: control socket {bridge.sock_path}", flush=True)
+        gc.collect()
+        gc.freeze()  # long-lived set-up objects out of the collector's way (no stalls mid-run)
         bridge.serve_forever()
     except _Stop:
         pass

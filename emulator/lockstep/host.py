@@ -14,6 +14,7 @@ frame, not an exit; its traceback goes to stderr only when ``WMR_DEBUG`` is set 
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import select
 import signal
@@ -213,6 +214,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             traceback.print_exc()
         control.try_send(Kind.ERROR, encode_error(ErrorCode.HANDLER, args.name, one_line(exc)))
         return EXIT_INIT_FAILED
+    # Everything built so far lives for the whole run: move it out of the collector's way so a
+    # full collection mid-run does not walk it (tens of ms, a missed tick under --realtime).
+    gc.collect()
+    gc.freeze()
     control.send(Kind.READY)
     try:
         return host.run()

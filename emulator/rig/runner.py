@@ -16,6 +16,7 @@ Row k of log.csv holds the plant's true state at t_k and what the master's tick 
 
 from __future__ import annotations
 
+import gc
 import math
 import os
 import signal
@@ -233,6 +234,8 @@ def run_rig(
                     conductor.call("master", msg.encode_tick(q, adc))
                     slaves.advance(q, None)
                     duties = [0.0, 0.0]
+                    gc.collect()
+                    gc.freeze()  # the long-lived set-up objects: keep full collections short
                     pacer.start()
                     for k in range(n_ticks):
                         stop_request.check()
