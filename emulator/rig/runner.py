@@ -60,9 +60,6 @@ RIG_COLUMNS: tuple[str, ...] = (
     "i2c_retries",
 )
 
-SLAVES = ("slave_r", "slave_l")
-
-
 class Interrupted(RigError):
     """The run was stopped by SIGINT or SIGTERM (exit 130 / 143)."""
 
