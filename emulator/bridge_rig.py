@@ -138,9 +138,15 @@ class BridgedRig:
 
 
 def plan_bridged(cfg: Any, out: Path) -> BridgedRig | None:
-    """None for ``virtual://``; else probe the port (PortError, exit 2) and pick the setup."""
+    """None for ``virtual://`` (any other URL: ConfigError, exit 2); else probe the port (PortError,
+    exit 2) and pick the setup."""
     url: str = cfg.bus.url
     if not url.lower().startswith("buspirate:"):
+        from emulator.bus import open_bus
+        from protocol.timing import BusTiming
+
+        # A bad URL is a user mistake: exit 2 here, before any node starts (and dies on it).
+        open_bus(url, timing=BusTiming(cfg.bus.hz), fosc_hz=cfg.mcu.fosc_hz)
         return None
     from emulator.bridge_link import connect_bridge
     from emulator.bus.buspirate import probe_port

@@ -71,6 +71,12 @@ def test_fault_bad_url_option_exits_2_showing_grammar(tmp_path: Path) -> None:
     assert code == 2 and "unknown option 'speed'" in line and URL_GRAMMAR in line
 
 
+@pytest.mark.parametrize("url", ["foo://", "virtual://x"])
+def test_fault_bad_bus_url_exits_2_before_nodes_start(tmp_path: Path, url: str) -> None:
+    code, line = _finish(start_run(tmp_path, "--bus", url, "--duration", "1"))
+    assert code == 2 and line.startswith("wmr-rig: error: bus url:")
+
+
 @pytest.mark.parametrize("mode", ["inprocess", "multiprocess"])
 def test_fault_device_gone_mid_run_exits_1_files_flushed(tmp_path: Path, mode: str) -> None:
     bridge, pty = start_bridge_process()
