@@ -9,6 +9,7 @@ SIGINT/SIGTERM. User mistakes and faults print one line on stderr, never a trace
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 import time
@@ -88,8 +89,10 @@ def resolve_config(args: argparse.Namespace, *, sensor: str, actuator: str) -> A
     cfg = load_config(args.config)
     run: dict[str, Any] = {}
     if getattr(args, "duration", None) is not None:
-        if args.duration <= 0:
-            raise UserError(f"--duration: must be > 0, got {args.duration}")
+        if not (math.isfinite(args.duration) and args.duration > 0):
+            raise UserError(
+                f"--duration: must be a finite number of seconds > 0, got {args.duration}"
+            )
         run["duration"] = args.duration
     if getattr(args, "seed", None) is not None:
         run["seed"] = args.seed

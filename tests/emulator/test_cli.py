@@ -74,3 +74,10 @@ def test_cli_unknown_option_exits_2_one_line() -> None:
 def test_cli_no_command_prints_help_exits_2() -> None:
     p = _cli()
     assert p.returncode == 2 and "simulate" in p.stdout
+
+
+def test_cli_duration_not_finite_or_zero_exits_2_one_line() -> None:
+    for value in ("0", "inf", "nan", "-1"):
+        p = _cli("simulate", "--duration", value, "--no-plots")
+        assert p.returncode == 2, (value, p.stderr)
+        assert "--duration: must be a finite number of seconds > 0" in _one_line_error(p)
