@@ -184,14 +184,16 @@ def run_rig(
     if abs(cfg.run.tick - 0.01) > 1e-12:
         raise UserError(f"run.tick: the rig's firmware ticks every 10 ms, got {cfg.run.tick}")
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "config.toml").write_text(cfg.to_toml())
     fcy = cfg.mcu.fosc_hz // 4
     q = round(fcy * cfg.run.tick)
     n_ticks = int(math.floor(cfg.duration / cfg.run.tick + 1e-9))
     from emulator.bridge_rig import ConductorSlaves, SlaveFault, fault_message, plan_bridged
 
-    bridged = plan_bridged(cfg, out)  # buspirate: probes the port first (a PortError exits 2)
+    # Checks the URL and probes a buspirate: port first: a user mistake (exit 2) leaves no run
+    # directory behind.
+    bridged = plan_bridged(cfg, out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "config.toml").write_text(cfg.to_toml())
     nodes, peers = _specs(cfg, out) if bridged is None else (bridged.nodes, [])
     columns = LOG_COLUMNS + RIG_COLUMNS
     pacer = _Pacer(cfg.run.tick, realtime)

@@ -75,6 +75,13 @@ def test_fault_bad_url_option_exits_2_showing_grammar(tmp_path: Path) -> None:
 def test_fault_bad_bus_url_exits_2_before_nodes_start(tmp_path: Path, url: str) -> None:
     code, line = _finish(start_run(tmp_path, "--bus", url, "--duration", "1"))
     assert code == 2 and line.startswith("wmr-rig: error: bus url:")
+    assert not (tmp_path / "config.toml").exists()  # rejected before the run directory
+
+
+def test_fault_port_missing_writes_no_run_directory(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    code, _line = _finish(start_run(out, "--bus", "buspirate:/dev/wmr-no-such-tty"))
+    assert code == 2 and not out.exists()
 
 
 @pytest.mark.parametrize("mode", ["inprocess", "multiprocess"])
