@@ -397,6 +397,7 @@ def validate(cfg: RigConfig) -> None:
         )
     if cfg.bus.addr_right == cfg.bus.addr_left:
         raise ConfigError("bus.addr_left: must differ from bus.addr_right")
+    _check_bus_url(cfg)
     for i, seg in enumerate(cfg.seam.segments):
         key = f"seam.segments[{i}]"
         if seg.kind == "line":
@@ -410,6 +411,22 @@ def validate(cfg: RigConfig) -> None:
                     f"{key}.radius: a right turn needs radius > robot.l = {cfg.robot.l} m "
                     f"(else v < 0 on the arc), got {seg.radius}"
                 )
+
+
+def _check_bus_url(cfg: RigConfig) -> None:
+    """bus.url's scheme and options as ``run`` reads them, so ``config --check`` catches a typo.
+
+    No port is opened here: a buspirate: URL is only parsed.
+    """
+    from emulator.bus import open_bus
+    from emulator.bus.buspirate import parse_url
+    from protocol.timing import BusTiming
+
+    scheme, sep, rest = cfg.bus.url.partition(":")
+    if sep and scheme.lower() == "buspirate":
+        parse_url(rest)
+    else:
+        open_bus(cfg.bus.url, timing=BusTiming(cfg.bus.hz), fosc_hz=cfg.mcu.fosc_hz)
 
 
 def _check(key: str, value: Any, rule: Rule) -> None:

@@ -81,3 +81,11 @@ def test_cli_duration_not_finite_or_zero_exits_2_one_line() -> None:
         p = _cli("simulate", "--duration", value, "--no-plots")
         assert p.returncode == 2, (value, p.stderr)
         assert "--duration: must be a finite number of seconds > 0" in _one_line_error(p)
+
+
+def test_cli_config_check_bad_bus_url_exits_2_naming_it(tmp_path: Path) -> None:
+    for url, words in (("foo://", "unknown scheme 'foo'"), ("buspirate:/dev/x?speed=1", "'speed'")):
+        bad = tmp_path / "bus.toml"
+        bad.write_text(f'[bus]\nurl = "{url}"\n')
+        p = _cli("config", "--check", str(bad))
+        assert p.returncode == 2 and words in _one_line_error(p), p.stderr
