@@ -22,13 +22,16 @@ from emulator.errors import RigError, UserError
 EXIT_OK = 0
 EXIT_FAULT = 1
 EXIT_USAGE = 2
+PROG = "wmr-rig"
 
 
 class _Parser(argparse.ArgumentParser):
     """argparse that reports a usage error as one line and exit code 2."""
 
     def error(self, message: str) -> None:  # type: ignore[override]
-        raise UserError(f"{self.prog}: {message}")
+        # main() prefixes "wmr-rig: error: "; keep only the subcommand ("simulate: ...").
+        sub = self.prog.removeprefix(PROG).strip()
+        raise UserError(f"{sub}: {message}" if sub else message)
 
 
 def _add_run_options(p: argparse.ArgumentParser, *, sensor: str, actuator: str) -> None:
@@ -48,7 +51,7 @@ def _add_run_options(p: argparse.ArgumentParser, *, sensor: str, actuator: str) 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
-        prog="wmr-rig",
+        prog=PROG,
         description="Firmware-in-the-loop emulator of the three-PIC18F452 welding mobile robot.",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)

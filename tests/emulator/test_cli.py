@@ -89,3 +89,9 @@ def test_cli_config_check_bad_bus_url_exits_2_naming_it(tmp_path: Path) -> None:
         bad.write_text(f'[bus]\nurl = "{url}"\n')
         p = _cli("config", "--check", str(bad))
         assert p.returncode == 2 and words in _one_line_error(p), p.stderr
+
+
+def test_cli_usage_error_names_program_once() -> None:
+    line = _one_line_error(_cli("simulate", "--duration", "abc"))
+    assert line == "wmr-rig: error: simulate: argument --duration: invalid float value: 'abc'"
+    assert _one_line_error(_cli("simulat")).startswith("wmr-rig: error: argument COMMAND:")
