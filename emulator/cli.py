@@ -126,11 +126,28 @@ def default_out_dir(prefix: str = "") -> Path:
     return out
 
 
+def check_out_dir(path: Path) -> Path:
+    """Refuse a run directory that cannot be one, before anything runs (exit 2, one line).
+
+    Nothing is created here: a run that is rejected later (a missing port) leaves no directory.
+    """
+    if path.exists():
+        if not path.is_dir():
+            raise UserError(f"--out {path}: exists and is not a directory")
+        return path
+    parent = path.parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise UserError(f"--out {path}: {parent} is not a directory")
+    return path
+
+
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from emulator.simulate import run_simulation
 
     cfg = resolve_config(args, sensor="ideal", actuator="ideal")
-    out = args.out or default_out_dir()
+    out = check_out_dir(args.out) if args.out else default_out_dir()
     summary = run_simulation(cfg, out, plots=not args.no_plots)
     _print_result(out, summary)
     return EXIT_OK
@@ -143,7 +160,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise RigError("the firmware rig is not available in this build") from None
 
     cfg = resolve_config(args, sensor="touch", actuator="dcmotor")
-    out = args.out or default_out_dir()
+    out = check_out_dir(args.out) if args.out else default_out_dir()
     summary = run_rig(cfg, out, plots=not args.no_plots, realtime=args.realtime)
     _print_result(out, summary)
     return EXIT_OK
@@ -218,6 +235,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("wmr-rig: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:
+        return EXIT_FAULT
+    except OSError as exc:  # a file the run could not write (e.g. --report on a file, disk full)
+        if debug:
+            raise
+        print(f"wmr-rig: fault: {exc}", file=sys.stderr)
         return EXIT_FAULT
 
 

@@ -95,3 +95,20 @@ def test_cli_usage_error_names_program_once() -> None:
     line = _one_line_error(_cli("simulate", "--duration", "abc"))
     assert line == "wmr-rig: error: simulate: argument --duration: invalid float value: 'abc'"
     assert _one_line_error(_cli("simulat")).startswith("wmr-rig: error: argument COMMAND:")
+
+
+def test_cli_out_on_a_file_exits_2_one_line(tmp_path: Path) -> None:
+    a_file = tmp_path / "f"
+    a_file.write_text("")
+    for out in (a_file, a_file / "run"):
+        p = _cli("simulate", "--duration", "0.1", "--no-plots", "--out", str(out))
+        assert p.returncode == 2 and "--out" in _one_line_error(p), p.stderr
+
+
+def test_cli_unwritable_report_dir_is_a_one_line_fault(tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    assert _cli("simulate", "--duration", "0.1", "--no-plots", "--out", str(run)).returncode == 0
+    a_file = tmp_path / "f"
+    a_file.write_text("")
+    p = _cli("compare", str(run), str(run), "--no-plots", "--report", str(a_file))
+    assert p.returncode == 1 and "File exists" in _one_line_error(p)
