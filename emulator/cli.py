@@ -34,12 +34,18 @@ class _Parser(argparse.ArgumentParser):
         raise UserError(f"{sub}: {message}" if sub else message)
 
 
-def _add_run_options(p: argparse.ArgumentParser, *, sensor: str, actuator: str) -> None:
+def _add_run_options(
+    p: argparse.ArgumentParser,
+    *,
+    sensor: str,
+    actuator: str,
+    out_help: str = "run directory (default: runs/<timestamp>/)",
+) -> None:
     p.add_argument("--config", type=Path, help="TOML configuration file (default: built-in)")
     p.add_argument(
         "--duration", type=float, help="seconds of virtual time (default: the whole seam)"
     )
-    p.add_argument("--out", type=Path, help="run directory (default: runs/<timestamp>/)")
+    p.add_argument("--out", type=Path, help=out_help)
     p.add_argument("--law", choices=("paper", "corrected"), help="control law (default corrected)")
     p.add_argument("--sensor", choices=("ideal", "touch"), help=f"sensor model (default {sensor})")
     p.add_argument(
@@ -70,11 +76,19 @@ def build_parser() -> argparse.ArgumentParser:
     cfg.add_argument("--print-default", action="store_true", help="print the built-in defaults")
     cfg.add_argument("--check", type=Path, metavar="FILE", help="validate a configuration file")
 
-    cmp_ = sub.add_parser("compare", help="compare two run directories, or fixed vs float")
+    cmp_ = sub.add_parser(
+        "compare",
+        help="compare two run directories, or fixed vs float",
+        description="Compare RUN_A (baseline) with RUN_B, or run the float and the fixed rig "
+        "(--fixed-vs-float, which takes the run options below). Exit 1 when a tolerance is "
+        "exceeded.",
+    )
     cmp_.add_argument("runs", nargs="*", type=Path, help="RUN_A RUN_B")
     cmp_.add_argument("--fixed-vs-float", action="store_true", help="run both rigs and compare")
-    cmp_.add_argument("--report", type=Path, help="report directory")
-    _add_run_options(cmp_, sensor="touch", actuator="dcmotor")
+    cmp_.add_argument(
+        "--report", type=Path, help="report directory (default: runs/compare-<timestamp>/)"
+    )
+    _add_run_options(cmp_, sensor="touch", actuator="dcmotor", out_help="the same as --report")
     cmp_.add_argument("--mode", choices=("multiprocess", "inprocess"), help="default inprocess")
 
     br = sub.add_parser("bridge-emulator", help="an emulated Bus Pirate on a pseudo-terminal")

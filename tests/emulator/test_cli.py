@@ -112,3 +112,9 @@ def test_cli_unwritable_report_dir_is_a_one_line_fault(tmp_path: Path) -> None:
     a_file.write_text("")
     p = _cli("compare", str(run), str(run), "--no-plots", "--report", str(a_file))
     assert p.returncode == 1 and "File exists" in _one_line_error(p)
+
+
+def test_cli_compare_help_names_the_report_default() -> None:
+    p = _cli("compare", "--help")
+    assert p.returncode == 0 and "runs/compare-<timestamp>/" in p.stdout
+    assert "the same as --report" in p.stdout
