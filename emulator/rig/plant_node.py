@@ -49,7 +49,10 @@ class PlantNode:
         self.plant = build_plant(cfg)
         self.fcy = cfg.mcu.fosc_hz // 4
         self.ideal = (cfg.run.actuator or "dcmotor") == "ideal"
-        self.cycle = 0
+        # The robot starts when the MCUs have booted: plant time 0 is the start of quantum 1
+        # (cycle = one tick), so row k of the log pairs the plant at t_k = k * tick with the
+        # master's tick k, which starts at cycle (k + 1) * tick.
+        self.cycle = round(self.fcy * cfg.run.tick)
         self.inputs = [0.0, 0.0]
         self.changes = 0
 
