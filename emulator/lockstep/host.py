@@ -218,7 +218,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     # full collection mid-run does not walk it (tens of ms, a missed tick under --realtime).
     gc.collect()
     gc.freeze()
-    control.send(Kind.READY)
+    try:
+        control.send(Kind.READY)
+    except (ChannelClosed, OSError):  # the conductor gave up meanwhile (another node failed)
+        close_node(host.node)
+        return EXIT_OK
     try:
         return host.run()
     except ProtocolViolation as exc:

@@ -279,6 +279,10 @@ def run_rig(
                 os.sched_setaffinity(0, own_affinity)
     wall = time.perf_counter() - wall0
     summary = _summary(cfg, out, loads, bus_util, stats, pacer, wall, n_ticks)
+    summary["completed"] = interrupted is None and fault is None
+    if not summary["completed"]:
+        stop = interrupted if interrupted is not None else fault
+        summary["stopped"] = {"reason": str(stop), "exit_code": getattr(stop, "exit_code", 1)}
     write_summary(out / "summary.json", summary)
     if plots and interrupted is None and fault is None:
         from emulator.plots import make_plots

@@ -7,6 +7,7 @@ ends, and the exit code is 128 + the signal (130 / 143).
 
 from __future__ import annotations
 
+import json
 import signal
 from collections.abc import Iterator
 from pathlib import Path
@@ -66,3 +67,5 @@ def test_safe_stop_signal_zero_torque_latch_files_flushed_no_children(
         assert got_addr == addr and cmd.torque == 0.0 and not cmd.enable
     assert latch.wire[0] == GENERAL_CALL << 1
     parse_latch(latch.wire[1:])  # a valid LATCH frame (PEC checked)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["completed"] is False and summary["stopped"]["exit_code"] == 128 + sig
