@@ -16,14 +16,16 @@ from typing import Any
 
 from emulator.config import default_config
 
-#: name -> (command, law, sensor, actuator)
-SCENARIOS: dict[str, tuple[str, str, str, str]] = {
+#: name -> (command, law, sensor, actuator[, controller overrides])
+SCENARIOS: dict[str, tuple[Any, ...]] = {
     "sim_corrected_ideal": ("simulate", "corrected", "ideal", "ideal"),
     "sim_paper_ideal": ("simulate", "paper", "ideal", "ideal"),
     "sim_corrected_touch": ("simulate", "corrected", "touch", "ideal"),
     "sim_paper_touch": ("simulate", "paper", "touch", "ideal"),
     "sim_corrected_touch_dcmotor": ("simulate", "corrected", "touch", "dcmotor"),
     "rig_default": ("run", "corrected", "touch", "dcmotor"),
+    # the paper's c = 100 on the firmware rig: why the defaults use 40 (README)
+    "rig_paper_c100": ("run", "corrected", "touch", "dcmotor", {"c1": 100.0, "c2": 100.0}),
 }
 
 #: (scenario, figure file in its run directory) -> name in docs/img
@@ -54,37 +56,52 @@ def _first_time_below(log: dict[str, Any], names: tuple[str, ...], limit: float)
 
 
 def run_all(root: Path, img: Path) -> dict[str, Any]:
+    import numpy as np
+
     from emulator.rig import run_rig
     from emulator.runlog import read_log
     from emulator.simulate import run_simulation
 
     measured: dict[str, Any] = {}
-    for name, (cmd, law, sensor, actuator) in SCENARIOS.items():
+    for name, (cmd, law, sensor, actuator, *extra) in SCENARIOS.items():
+        gains = extra[0] if extra else {}
         out = root / name
         if out.exists():
             shutil.rmtree(out)
         cfg = default_config().with_overrides(
-            controller={"law": law}, run={"sensor": sensor, "actuator": actuator}
+            controller={"law": law, **gains}, run={"sensor": sensor, "actuator": actuator}
         )
+        config_note = "".join(f" [controller] {k} = {v}" for k, v in gains.items())
         print(f"[plots] {name}: wmr-rig {cmd} --law {law} --sensor {sensor} "
-              f"--actuator {actuator}", file=sys.stderr)
+              f"--actuator {actuator}{config_note}", file=sys.stderr)
         if cmd == "simulate":
             summary = run_simulation(cfg, out, plots=True)
         else:
             summary = run_rig(cfg, out, plots=True)
         log = read_log(out / "log.csv")
+        junction = cfg.seam.segments[0].arclength / cfg.run.v_r  # 20 s on the default seam
+        straight = {k: v[log["t"] < junction - 0.1] for k, v in log.items()}
+        after = log["t"] > junction + 0.5
         res = summary["results"]
         entry: dict[str, Any] = {
-            "command": f"wmr-rig {cmd} --law {law} --sensor {sensor} --actuator {actuator}",
+            "command": f"wmr-rig {cmd} --law {law} --sensor {sensor} --actuator {actuator}"
+            + config_note,
             "converged_after_s": res["converged_after_s"],
             "final_e_mm_deg": [res["final"]["e1"] * 1e3, res["final"]["e2"] * 1e3,
                                res["final"]["e3"] * 57.29577951308232],
             "final_beta": [res["final"]["beta1_hat"], res["final"]["beta2_hat"]],
             # the paper's two claims, measured the way it states them
             "errors_below_0.5mm_0.5deg_after_s": res["converged_after_s"],
-            "tilde_below_1mm_s_after_s": _first_time_below(log, ("v_tilde",), 1e-3),
-            "omega_tilde_below_0.01_after_s": _first_time_below(log, ("omega_tilde",), 1e-2),
+            # Fig. 15's claim, on the straight segment (before the line->arc junction, whose
+            # curvature step bumps both), and the largest excursion after the junction
+            "v_tilde_below_1mm_s_on_straight_after_s": _first_time_below(
+                straight, ("v_tilde",), 1e-3),
+            "omega_tilde_below_0.01_on_straight_after_s": _first_time_below(
+                straight, ("omega_tilde",), 1e-2),
+            "max_abs_v_tilde_after_junction_m_s": float(abs(log["v_tilde"][after]).max()),
+            "max_abs_omega_tilde_after_junction": float(abs(log["omega_tilde"][after]).max()),
             "max_abs_torque_Nm": float(max(abs(log["T1"]).max(), abs(log["T2"]).max())),
+            "rms_torque_T1_after_5s_Nm": float(np.sqrt(np.mean(log["T1"][log["t"] >= 5.0] ** 2))),
         }
         if "cpu_load_per_tick" in summary:
             entry["cpu_load_per_tick"] = summary["cpu_load_per_tick"]

@@ -50,10 +50,7 @@ def build_master_firmware(cfg: RigConfig) -> object:
 def open_master_bus(cfg: RigConfig, peers: Mapping[str, Peer], tracer: BusTracer | None):
     """The master's bus: to the slave nodes, or a real bridge named by ``bus.url``."""
     timing = BusTiming(cfg.bus.hz)
-    if cfg.bus.url.startswith("virtual:"):
-        from emulator.bus import open_bus
-
-        open_bus(cfg.bus.url, timing=timing, fosc_hz=cfg.mcu.fosc_hz)  # validates the URL
+    if cfg.bus.url.startswith("virtual:"):  # the URL was validated with the configuration
         return PeerBus(
             {cfg.bus.addr_right: peers["slave_r"], cfg.bus.addr_left: peers["slave_l"]},
             timing=timing,
