@@ -301,8 +301,6 @@ class Conductor:
                     env=env,
                 )
                 child = _Child(spec, proc, FrameChannel(parent_ends.pop(spec.name)))
-                if self.cpus is not None:
-                    os.sched_setaffinity(proc.pid, self.cpus)
                 self._children[spec.name] = child
                 self._by_fd[child.channel.fileno()] = child
                 self._poller.register(child.channel.fileno(), _POLL_IN)
@@ -322,6 +320,9 @@ class Conductor:
                 except OSError:
                     self._fail(child.spec.name, self._exit_reason(child))
         self._gather(self.names, Kind.READY, startup_s, None)
+        if self.cpus is not None:  # after start-up: the imports of all children run in parallel
+            for child in self._children.values():
+                os.sched_setaffinity(child.proc.pid, self.cpus)
 
     # ------------------------------------------------------------ waiting
 

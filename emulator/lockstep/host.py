@@ -223,7 +223,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ChannelClosed, OSError):  # the conductor gave up meanwhile (another node failed)
         close_node(host.node)
         return EXIT_OK
+    profile_dir = os.environ.get("WMR_PROFILE_DIR")
     try:
+        if profile_dir:
+            import cProfile
+
+            prof = cProfile.Profile()
+            try:
+                return prof.runcall(host.run)
+            finally:
+                prof.dump_stats(os.path.join(profile_dir, f"{args.name}.prof"))
         return host.run()
     except ProtocolViolation as exc:
         print(f"{args.name}: protocol error: {exc}", file=sys.stderr)

@@ -205,7 +205,6 @@ def run_rig(
         # on the same core costs ~15 us against ~60 us across cores (docs/performance.md).
         own_affinity = os.sched_getaffinity(0)
         cpus = {min(own_affinity)}
-        os.sched_setaffinity(0, cpus)
     loads = {name: _Load() for name in ("master", "slave_r", "slave_l")}
     bus_util = _Load()
     wall0 = time.perf_counter()
@@ -215,6 +214,8 @@ def run_rig(
     with _signals_raise() as stop_request:
         try:
             conductor = Conductor(nodes, peers, mode=mode, quantum_cycles=q, cpus=cpus)
+            if cpus is not None:  # the children are pinned once started (parallel start-up)
+                os.sched_setaffinity(0, cpus)
         except BaseException:
             if bridged is not None:
                 bridged.slaves.close()
