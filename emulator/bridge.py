@@ -50,6 +50,7 @@ from emulator.lockstep.channel import ChannelClosed, FrameChannel
 from emulator.lockstep.node import one_line
 from emulator.lockstep.wire import ErrorCode, Kind, encode_error, encode_stretch
 from emulator.rig import messages as msg
+from emulator.rtsched import lock_memory_if_realtime
 from protocol.buspirate import CMD_START, BusPirateDevice, Mode
 
 READ_CHUNK = 4096
@@ -276,6 +277,7 @@ def main_bridge(args: argparse.Namespace) -> int:
         print(f"bridge-emulator: control socket {bridge.sock_path}", flush=True)
         gc.collect()
         gc.freeze()  # long-lived set-up objects out of the collector's way (no stalls mid-run)
+        lock_memory_if_realtime()  # started under a real-time policy (bench_realtime)
         bridge.serve_forever()
     except _Stop:
         pass
@@ -319,8 +321,11 @@ def bench_realtime(
 
     from emulator.config import default_config
     from emulator.rig.runner import run_rig
+    from emulator.rtsched import realtime_scheduling
 
-    proc, pty = start_bridge_process()
+    # The emulated bridge stands in for hardware: it gets the same real-time policy as the rig.
+    with realtime_scheduling():
+        proc, pty = start_bridge_process()
     try:
         cfg = default_config().with_overrides(
             run={"duration": duration_s, "sensor": "touch", "actuator": "dcmotor"},

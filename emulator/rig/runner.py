@@ -21,7 +21,7 @@ import math
 import os
 import signal
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from types import FrameType
@@ -35,6 +35,7 @@ from emulator.progress import ProgressBar
 from emulator.rig import messages as msg
 from emulator.rig.master_node import MASTER_FIELDS
 from emulator.rig.nodes import node_blob
+from emulator.rtsched import realtime_scheduling
 from emulator.runlog import (
     LOG_COLUMNS,
     SUMMARY_COLUMNS,
@@ -130,26 +131,35 @@ class _Pacer:
     The only place the wall clock is read: it paces, it never decides anything virtual.
     """
 
-    def __init__(self, period_s: float, enabled: bool) -> None:
+    def __init__(
+        self,
+        period_s: float,
+        enabled: bool,
+        *,
+        clock: Callable[[], float] = time.perf_counter,
+        sleep: Callable[[float], None] = time.sleep,
+    ) -> None:
         self.period = period_s
         self.enabled = enabled
+        self._clock = clock
+        self._sleep = sleep
         self.t0 = 0.0
         self.jitter: list[float] = []
         self.misses = 0
 
     def start(self) -> None:
-        self.t0 = time.perf_counter()
+        self.t0 = self._clock()
 
     def wait(self, k: int) -> None:
         if not self.enabled:
             return
         deadline = self.t0 + k * self.period
-        now = time.perf_counter()
+        now = self._clock()
         if deadline - now > SPIN_S:
-            time.sleep(deadline - now - SPIN_S)
-            now = time.perf_counter()
+            self._sleep(deadline - now - SPIN_S)
+            now = self._clock()
         while now < deadline:
-            now = time.perf_counter()
+            now = self._clock()
         late = now - deadline
         if late > MISS_LATE_S:
             self.misses += 1
@@ -211,7 +221,7 @@ def run_rig(
     stats: dict[str, dict[str, int]] = {}
     interrupted: Interrupted | None = None
     fault: SlaveFault | None = None
-    with _signals_raise() as stop_request:
+    with _signals_raise() as stop_request, realtime_scheduling(realtime) as scheduling:
         try:
             conductor = Conductor(nodes, peers, mode=mode, quantum_cycles=q, cpus=cpus)
             if cpus is not None:  # the children are pinned once started (parallel start-up)
@@ -280,6 +290,8 @@ def run_rig(
                 os.sched_setaffinity(0, own_affinity)
     wall = time.perf_counter() - wall0
     summary = _summary(cfg, out, loads, bus_util, stats, pacer, wall, n_ticks)
+    if scheduling is not None:
+        summary["realtime"]["scheduling"] = scheduling.as_dict()
     summary["completed"] = interrupted is None and fault is None
     if not summary["completed"]:
         stop = interrupted if interrupted is not None else fault

@@ -1,0 +1,109 @@
+"""``--realtime``: pacing to the wall clock, the summary's figures, the real-time policy.
+
+Timing targets are benchmarks (``python -m emulator.bridge 60``), not tests: these check that
+pacing happens, that it changes nothing virtual, and what summary.json reports.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from pathlib import Path
+
+import pytest
+
+from emulator import rtsched
+from emulator.config import default_config
+from emulator.rig import runner
+from emulator.rig.runner import run_rig
+
+DURATION = 0.3  # s: 30 ticks
+
+
+def _cfg(mode: str):
+    return default_config().with_overrides(
+        run={"duration": DURATION, "sensor": "touch", "actuator": "dcmotor"}, rig={"mode": mode}
+    )
+
+
+@pytest.mark.parametrize("mode", ["inprocess", "multiprocess"])
+def test_run_rig_realtime_paces_and_changes_nothing_virtual(mode: str, tmp_path: Path) -> None:
+    paced, free = tmp_path / "paced", tmp_path / "free"
+    t0 = time.perf_counter()
+    run_rig(_cfg(mode), paced, plots=False, realtime=True, progress=False)
+    wall = time.perf_counter() - t0
+    run_rig(_cfg(mode), free, plots=False, realtime=False, progress=False)
+    # 30 ticks held to their deadlines cannot take less than 29 periods of wall time.
+    assert wall >= (DURATION - 0.01)
+    for name in ("log.csv", "trace.pcap"):
+        assert (paced / name).read_bytes() == (free / name).read_bytes(), name
+    rt = json.loads((paced / "summary.json").read_text())["realtime"]
+    assert rt["enabled"] is True
+    assert rt["ticks"] == round(DURATION / 0.01)
+    assert rt["deadline_misses"] >= 0
+    assert 0.0 <= rt["jitter_ms"]["p50"] <= rt["jitter_ms"]["p99"] <= rt["jitter_ms"]["max"]
+    assert rt["scheduling"]["policy"] in ("SCHED_FIFO", "SCHED_OTHER")
+    off = json.loads((free / "summary.json").read_text())["realtime"]
+    assert off == {"enabled": False}
+
+
+def test_run_rig_realtime_leaves_the_policy_as_it_found_it(tmp_path: Path) -> None:
+    before = os.sched_getscheduler(0)
+    run_rig(_cfg("inprocess"), tmp_path, plots=False, realtime=True, progress=False)
+    assert os.sched_getscheduler(0) == before
+
+
+def test_pacer_late_tick_counts_as_miss_and_lateness_does_not_accumulate() -> None:
+    clock = [100.0]
+
+    def now() -> float:
+        clock[0] += 1e-6  # each reading costs a microsecond: the spin loop ends
+        return clock[0]
+
+    def sleep(s: float) -> None:
+        clock[0] += s
+
+    pacer = runner._Pacer(0.01, enabled=True, clock=now, sleep=sleep)
+    pacer.start()
+    clock[0] += 0.004  # tick 1's work: early, waits for its deadline
+    pacer.wait(1)
+    clock[0] += 0.017  # tick 2's work overran: starts 7 ms late
+    pacer.wait(2)
+    clock[0] += 0.001  # tick 3 on time again: the deadline is t0 + 3 T, not "late + T"
+    pacer.wait(3)
+    s = pacer.summary()
+    assert s["deadline_misses"] == 1
+    assert s["jitter_ms"]["max"] == pytest.approx(7.0, abs=0.01)
+    assert clock[0] == pytest.approx(100.03, abs=1e-4)
+
+
+def test_realtime_scheduling_not_permitted_falls_back_to_normal_policy(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    def refuse(*_args: object) -> None:
+        raise PermissionError(1, "Operation not permitted")
+
+    monkeypatch.setattr(rtsched.os, "sched_setscheduler", refuse)
+    monkeypatch.setattr(rtsched, "_mlockall", lambda: False)
+    with rtsched.realtime_scheduling() as got:
+        assert got is not None
+        assert got.policy == "SCHED_OTHER"
+        assert "not permitted" in got.note
+        assert got.as_dict()["memory_locked"] is False
+
+
+def test_realtime_scheduling_disabled_touches_nothing(monkeypatch: pytest.MonkeyPatch) -> None:
+    def forbidden(*_args: object) -> None:
+        raise AssertionError("must not be called")
+
+    monkeypatch.setattr(rtsched.os, "sched_setscheduler", forbidden)
+    monkeypatch.setattr(rtsched, "_mlockall", forbidden)
+    with rtsched.realtime_scheduling(False) as got:
+        assert got is None
+
+
+def test_lock_memory_if_realtime_normal_policy_locks_nothing() -> None:
+    if rtsched.in_realtime_policy():
+        pytest.skip("the test process itself runs under a real-time policy")
+    assert rtsched.lock_memory_if_realtime() is False
