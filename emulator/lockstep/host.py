@@ -26,8 +26,8 @@ from collections.abc import Sequence
 from emulator.lockstep.channel import ChannelClosed, FrameChannel
 from emulator.lockstep.node import Node, PeerFailure, check_reply, close_node, one_line
 from emulator.lockstep.registry import resolve
-from emulator.rtsched import lock_memory_if_realtime
 from emulator.lockstep.wire import ErrorCode, Kind, decode_error, encode_error
+from emulator.rtsched import lock_memory_if_realtime
 
 EXIT_OK = 0
 EXIT_INIT_FAILED = 1
