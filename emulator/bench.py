@@ -46,6 +46,10 @@ QUICK_LONG_SCENARIO_S = 2.0
 PROFILE_S = 10.0
 QUICK_PROFILE_S = 0.5
 TOP_N = 10
+#: Ticks timed for the lockstep floor (the rig's message pattern with no work in the nodes).
+FLOOR_TICKS = 3000
+QUICK_FLOOR_TICKS = 200
+TICK_US = 10_000.0
 #: How often the memory sampler reads /proc while a multiprocess rig runs.
 SAMPLE_PERIOD_S = 0.05
 KIB = 1024
@@ -214,7 +218,14 @@ def _short(path: str) -> str:
     return path
 
 
-WORKERS = {"float": work_float, "rig": work_rig, "profile": work_profile}
+def work_floor(ticks: float) -> dict[str, float]:
+    """The lockstep floor: the rig's messages of one tick with nodes that do no work."""
+    from emulator.lockstep.bench import rig_floor_us
+
+    return {"floor_us": rig_floor_us(int(ticks))}
+
+
+WORKERS = {"float": work_float, "rig": work_rig, "profile": work_profile, "floor": work_floor}
 
 
 def _run_worker(kind: str, *args: str) -> dict[str, Any]:
@@ -258,6 +269,12 @@ def bench(*, quick: bool = False, skip_600: bool = False, repeat: int | None = N
     print(f"  (b) rig inprocess      {b:8.2f}x   (b)/(a) = {b / a:.4f}", file=out)
     print(f"  (c) rig multiprocess   {c:8.2f}x   (c)/(a) = {c / a:.4f}   "
           f"(target >= {TARGET_SPEED:g}x)", file=out)
+    floor = _run_worker("floor", str(QUICK_FLOOR_TICKS if quick else FLOOR_TICKS))["floor_us"]
+    res["floor_us"] = floor
+    res["floor_ceiling"] = TICK_US / floor
+    print(f"  lockstep floor: one tick's 10 round trips with nodes doing no work, one CPU: "
+          f"{floor:.0f} us/tick = at most {TICK_US / floor:.1f}x before any emulation",
+          file=out)
 
     runs = {dur: mp[len(mp) // 2]}
     if not skip_600:

@@ -13,7 +13,7 @@ import time
 
 from emulator.lockstep.conductor import Conductor, Mode
 from emulator.lockstep.node import NodeSpec
-from emulator.lockstep.testnodes import Op, forward, op
+from emulator.lockstep.testnodes import Op, forward, op, sequence
 
 NS_PER_US = 1000
 
@@ -34,12 +34,33 @@ def measure(mode: Mode = "multiprocess", n: int = 2000, payload: int = 64) -> di
     specs = [NodeSpec(n, "lockstep.probe", f'tag = "{n}"'.encode()) for n in ("m", "r", "l", "p")]
     echo = op(Op.ECHO, bytes(payload))
     via_peer = forward("r", echo)
-    with Conductor(specs, [("m", "r")], mode=mode) as c:
+    with Conductor(specs, [("m", "r"), ("m", "l")], mode=mode) as c:
         return {
             "call": _median_us(lambda: c.call("l", echo), n),
             "peer_call": _median_us(lambda: c.call("m", via_peer), n),
             "broadcast3": _median_us(lambda: c.broadcast({"r": echo, "l": echo, "p": echo}), n),
+            "rig_tick": _median_us(rig_tick_pattern(c, payload), n),
         }
+
+
+def rig_tick_pattern(c: Conductor, payload: int = 64):  # type: ignore[no-untyped-def]
+    """One rig tick's messages with nodes that do no work: the floor under the rig's speed.
+
+    As ``emulator.rig.runner`` sends them: FEED to both slaves, TICK to the master, which
+    makes six transfers to the slaves (two STATUS reads, two COMMAND writes, the LATCH to
+    both), ADVANCE to both slaves, ADVANCE to the plant.
+    """
+    echo = op(Op.ECHO, bytes(payload))
+    tick = sequence([("r", echo), ("l", echo)] * 3)
+    slaves = {"r": echo, "l": echo}
+
+    def one_tick() -> None:
+        c.broadcast(slaves)
+        c.call("m", tick)
+        c.broadcast(slaves)
+        c.call("p", echo)
+
+    return one_tick
 
 
 def _pinned(n: int, payload: int) -> dict[str, float]:
@@ -50,6 +71,21 @@ def _pinned(n: int, payload: int) -> dict[str, float]:
         return measure("multiprocess", n, payload)
     finally:
         os.sched_setaffinity(0, before)
+
+
+def rig_floor_us(n: int = 2000, payload: int = 64) -> float:
+    """Median wall us of :func:`rig_tick_pattern`, multiprocess with every process on one CPU
+    (as the rig runs): what one tick costs in messaging alone."""
+    specs = [NodeSpec(n, "lockstep.probe", f'tag = "{n}"'.encode()) for n in ("m", "r", "l", "p")]
+    before = os.sched_getaffinity(0) if hasattr(os, "sched_setaffinity") else None
+    if before is not None:
+        os.sched_setaffinity(0, {min(before)})
+    try:
+        with Conductor(specs, [("m", "r"), ("m", "l")], mode="multiprocess") as c:
+            return _median_us(rig_tick_pattern(c, payload), n)
+    finally:
+        if before is not None:
+            os.sched_setaffinity(0, before)
 
 
 def bench_roundtrip(n: int = 2000, payload: int = 64) -> dict[str, dict[str, float]]:

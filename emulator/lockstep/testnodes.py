@@ -21,6 +21,7 @@ _DELTA = struct.Struct("<q")
 _TOTAL = struct.Struct("<qI")  # total, number of calls
 _U32 = struct.Struct("<I")
 _U8 = struct.Struct("<B")
+_U16 = struct.Struct("<H")
 INT64_MASK = (1 << 64) - 1
 INT64_SIGN = 1 << 63
 
@@ -62,6 +63,7 @@ class Op(IntEnum):
     SLEEP = 4  # payload = u32 ms blocked in the kernel (a hung node: no CPU progress)
     SPIN = 5  # payload = u32 iterations of busy work (a long but healthy computation)
     DIGEST = 6  # reply = u32 requests handled + sha256 of all of them in order
+    SEQUENCE = 7  # payload = (u8 n, peer name[n], u16 m, inner[m])*; reply = peer replies joined
 
 
 class ProbeNode:
@@ -83,6 +85,8 @@ class ProbeNode:
             n = payload[0]
             peer = payload[1 : 1 + n].decode()
             return self.tag + b"(" + self.peers[peer].call(payload[1 + n :]) + b")"
+        if op is Op.SEQUENCE:
+            return b"".join(self.peers[p].call(inner) for p, inner in _parse_sequence(payload))
         if op is Op.RAISE:
             raise ValueError(payload.decode())
         if op is Op.EXIT:
@@ -107,6 +111,27 @@ def forward(peer: str, inner: bytes) -> bytes:
     """A FORWARD request to ``peer`` carrying ``inner``."""
     name = peer.encode()
     return _U8.pack(Op.FORWARD) + _U8.pack(len(name)) + name + inner
+
+
+def sequence(calls: list[tuple[str, bytes]]) -> bytes:
+    """A SEQUENCE request: call each (peer, inner request) in order, as the master's tick does."""
+    out = [_U8.pack(Op.SEQUENCE)]
+    for peer, inner in calls:
+        name = peer.encode()
+        out += [_U8.pack(len(name)), name, _U16.pack(len(inner)), inner]
+    return b"".join(out)
+
+
+def _parse_sequence(payload: bytes) -> list[tuple[str, bytes]]:
+    calls, i = [], 0
+    while i < len(payload):
+        n = payload[i]
+        peer = payload[i + 1 : i + 1 + n].decode()
+        (m,) = _U16.unpack_from(payload, i + 1 + n)
+        start = i + 3 + n
+        calls.append((peer, payload[start : start + m]))
+        i = start + m
+    return calls
 
 
 def op(code: Op, payload: bytes = b"") -> bytes:

@@ -67,7 +67,8 @@ def test_bench_quick_tiny_scenarios_prints_every_section(monkeypatch: pytest.Mon
     text = out.getvalue()
     for needle in ("machine:", "(a) float simulation", "(b) rig inprocess",
                    "(c) rig multiprocess", "(b)/(a)", "(c)/(a)", "peak resident memory",
-                   "spread", "top-10"):
+                   "spread", "top-10", "lockstep floor"):
         assert needle in text
     assert set(res["peak_mb"]) == {TINY_S, 2 * TINY_S}
     assert len(res["profile_top"]) == bench.TOP_N
+    assert res["floor_us"] > 0 and res["floor_ceiling"] == bench.TICK_US / res["floor_us"]

@@ -21,6 +21,7 @@ from emulator.lockstep.testnodes import (
     op,
     probe_spec,
     process_alive,
+    sequence,
     u32,
 )
 
@@ -80,6 +81,13 @@ def test_lockstep_counter_call_returns_running_total(rigs: dict[str, Conductor],
 def test_lockstep_peer_chain_nests_replies(rigs: dict[str, Conductor], mode: str) -> None:
     request = forward("slave_r", forward("slave_l", op(Op.ECHO, b"hi")))
     assert rigs[mode].call("master", request) == b"M(R(hi))"
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_lockstep_sequence_calls_peers_in_order(rigs: dict[str, Conductor], mode: str) -> None:
+    calls = [("slave_r", op(Op.ECHO, b"1")), ("slave_l", op(Op.ECHO, b"2")),
+             ("slave_r", forward("slave_l", op(Op.ECHO, b"3")))]
+    assert rigs[mode].call("master", sequence(calls)) == b"12R(3)"
 
 
 @pytest.mark.parametrize("mode", MODES)
