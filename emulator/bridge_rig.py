@@ -7,9 +7,9 @@ Three setups (docs/hardware.md has the table):
   ``bridge-emulator`` process; I2C goes over the serial port, the coupling to the plant (``F``,
   ``A``, ``S``) over the bridge's control socket (:class:`BridgeSlaves`).
 - ``buspirate:PORT`` without an advertisement: real servo boards. No slave node runs; the plant
-  stands in for the robot with the ideal actuator under the torques the master commanded
-  (:class:`HardwareSlaves`), so the master's pots still read a plausible seam. The real wheels'
-  speeds reach the law through STATUS, but the virtual robot does not follow them.
+  stands in for the robot and follows the wheel speeds the boards report in STATUS
+  (:class:`HardwareSlaves`, the ``wheels`` actuator), so the master's pots read the seam as
+  the real wheels move the virtual robot.
 
 Fault policy: the master firmware retries a failed transaction once, then commands zero torque
 and latches a fault. The runner stops after that tick with :class:`SlaveFault` (exit 1), naming
@@ -101,21 +101,33 @@ class BridgeSlaves:
 
 
 class HardwareSlaves:
-    """Real servo boards: nothing to feed; the plant gets the master's commanded torques."""
+    """Real servo boards: nothing to feed; the plant follows the wheel speeds they report.
 
-    def __init__(self) -> None:
+    The master reads both boards' STATUS at its tick's start and turns the wheel speeds into
+    its v, ω estimate (eq. 6, the record's ``v_meas``, ``omega_meas``); the plant's robot takes
+    the matching wheel speeds from that cycle on (``wheels`` actuator), so the pots the master
+    samples next follow the real wheels. A tick without a measurement (a fault) holds the last.
+    """
+
+    def __init__(self, r: float, b: float) -> None:
+        self.r = r
+        self.b = b
         self.last = (0.0, 0.0)
 
     def feed(self, cycle: int, enc: tuple[int, int]) -> None:
         """The real boards read their own encoders."""
+
+    def wheel_speeds(self, v: float, omega: float) -> tuple[float, float]:
+        """(ω_R, ω_L) from the master's v, ω (eq. 6)."""
+        return (v + self.b * omega) / self.r, (v - self.b * omega) / self.r
 
     def advance(self, end: int, rec: Mapping[str, float] | None) -> Advance:
         if rec is None:
             return 0, [], 0, []
         at = rec.get("tick_cycle", math.nan)
         cycle = int(at) if math.isfinite(at) else end
-        t1, t2 = rec.get("T1", math.nan), rec.get("T2", math.nan)
-        new = (t1 if math.isfinite(t1) else 0.0, t2 if math.isfinite(t2) else 0.0)
+        v, w = rec.get("v_meas", math.nan), rec.get("omega_meas", math.nan)
+        new = self.wheel_speeds(v, w) if math.isfinite(v) and math.isfinite(w) else self.last
         sched_r = [(cycle, new[0])] if new[0] != self.last[0] else []
         sched_l = [(cycle, new[1])] if new[1] != self.last[1] else []
         self.last = new
@@ -158,9 +170,8 @@ def plan_bridged(cfg: Any, out: Path) -> BridgedRig | None:
         client.reset(cfg.to_toml())
         plant = NodeSpec("plant", "rig.plant", node_blob(cfg, "plant", out))
         return BridgedRig([master, plant], BridgeSlaves(client), emulated=True)
-    plant_cfg = cfg.with_overrides(run={"actuator": "ideal"})
-    plant = NodeSpec("plant", "rig.plant", node_blob(plant_cfg, "plant", out))
-    return BridgedRig([master, plant], HardwareSlaves(), emulated=False)
+    plant = NodeSpec("plant", "rig.plant", node_blob(cfg, "plant_wheels", out))
+    return BridgedRig([master, plant], HardwareSlaves(cfg.robot.r, cfg.robot.b), emulated=False)
 
 
 def fault_message(cfg: Any, master_stats: Mapping[str, int]) -> str:

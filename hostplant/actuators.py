@@ -6,7 +6,13 @@
   With L = 0 the current is algebraic, ``i_k = (d_k·V − Ke·N·ω_k)/R``. The motor rotor inertia is
   taken as lumped into the robot's m and I (b1, b2); the gearbox is lossless.
 
-Both are linear in the drive state, so :mod:`hostplant.dynamics` integrates them exactly.
+- ``wheels``: the inputs are the wheel speeds (ω_R, ω_L) in rad/s, imposed on the body
+  (eq. 6 inverted: v = r·(ω_R + ω_L)/2, ω = r·(ω_R − ω_L)/(2b)), held until the next change.
+  For the rig against real servo boards: the robot follows the speeds the boards measure, so
+  no drive model (and no torque) is involved; :meth:`WheelSpeedActuator.body_speeds` gives the
+  jump of (v, ω) the plant applies at each change.
+
+All are linear in the drive state, so :mod:`hostplant.dynamics` integrates them exactly.
 Wheel index: 1 = right, 2 = left; ``u1 = T1 + T2``, ``u2 = T1 − T2``.
 """
 
@@ -31,8 +37,10 @@ from hostplant.dynamics import (
 )
 from hostplant.params import MotorParams, RobotParams
 
-ActuatorName = Literal["ideal", "dcmotor"]
+ActuatorName = Literal["ideal", "dcmotor", "wheels"]
+#: The drive models a user picks (``run.actuator``); ``wheels`` is the rig's own, for real boards.
 ACTUATORS: tuple[str, ...] = ("ideal", "dcmotor")
+ALL_ACTUATORS: tuple[str, ...] = (*ACTUATORS, "wheels")
 
 
 class Actuator(Protocol):
@@ -149,10 +157,38 @@ class DCMotorActuator:
         return n_kt * i1 - mp.friction * w1, n_kt * i2 - mp.friction * w2
 
 
+class WheelSpeedActuator:
+    """Wheel speeds imposed (inputs ω_R, ω_L in rad/s): v and ω are held between changes."""
+
+    name = "wheels"
+
+    def __init__(self, robot: RobotParams) -> None:
+        self.robot = robot
+
+    def matrices(self) -> tuple[FloatMatrix, FloatMatrix]:
+        a = np.zeros((N_STATES, N_STATES))
+        _kinematic_rows(a, self.robot)  # v' = ω' = 0: the speeds change only by body_speeds
+        return a, np.zeros((N_STATES, N_INPUTS))
+
+    def body_speeds(self, w_right: float, w_left: float) -> tuple[float, float]:
+        """(v, ω) of the body for these wheel speeds (eq. 6 inverted)."""
+        r, b = self.robot.r, self.robot.b
+        return r * (w_right + w_left) / 2.0, r * (w_right - w_left) / (2.0 * b)
+
+    def torques(self, z: list[float], u1: float, u2: float) -> tuple[float, float]:
+        """Not modelled: the real boards apply them (NaN, so no figure pretends otherwise)."""
+        return float("nan"), float("nan")
+
+    def currents(self, z: list[float], u1: float, u2: float) -> tuple[float, float]:
+        return float("nan"), float("nan")
+
+
 def make_actuator(name: str, robot: RobotParams, motor: MotorParams) -> Actuator:
-    """The actuator model called ``name`` (one of :data:`ACTUATORS`)."""
+    """The actuator model called ``name`` (one of :data:`ALL_ACTUATORS`)."""
     if name == "ideal":
         return IdealActuator(robot)
     if name == "dcmotor":
         return DCMotorActuator(robot, motor)
-    raise ValueError(f"actuator: must be one of {', '.join(ACTUATORS)}; got {name!r}")
+    if name == "wheels":
+        return WheelSpeedActuator(robot)
+    raise ValueError(f"actuator: must be one of {', '.join(ALL_ACTUATORS)}; got {name!r}")

@@ -129,11 +129,17 @@ class Plant:
 
     # ---- inputs and time -------------------------------------------------------------------
 
+    def _setter(self) -> str:
+        """The input setter of this plant's actuator (for error messages)."""
+        return {"ideal": "set_torques", "dcmotor": "set_duties"}.get(
+            self.actuator_name, "set_wheel_speeds"
+        )
+
     def set_torques(self, T1: float, T2: float) -> None:
         """Wheel torques (N·m; 1 = right, 2 = left), held until the next call. ``ideal`` only."""
         if self.actuator_name != "ideal":
             raise ActuatorModeError(
-                f"set_torques: actuator is {self.actuator_name!r}; use set_duties"
+                f"set_torques: actuator is {self.actuator_name!r}; use {self._setter()}"
             )
         if not (math.isfinite(T1) and math.isfinite(T2)):
             raise ValueError(f"set_torques: torques must be finite, got {T1!r}, {T2!r}")
@@ -143,11 +149,30 @@ class Plant:
         """PWM duties of the supply (right, left), clamped to [−1, 1], held. ``dcmotor`` only."""
         if self.actuator_name != "dcmotor":
             raise ActuatorModeError(
-                f"set_duties: actuator is {self.actuator_name!r}; use set_torques"
+                f"set_duties: actuator is {self.actuator_name!r}; use {self._setter()}"
             )
         if not (math.isfinite(d1) and math.isfinite(d2)):
             raise ValueError(f"set_duties: duties must be finite, got {d1!r}, {d2!r}")
         self._u = (max(-1.0, min(1.0, float(d1))), max(-1.0, min(1.0, float(d2))))
+
+    def set_wheel_speeds(self, w_right: float, w_left: float) -> None:
+        """Wheel speeds (rad/s; right, left) the robot follows from now on. ``wheels`` only.
+
+        The body speeds jump to match (the real wheels were measured there); the pose and the
+        wheel angles integrate them until the next call.
+        """
+        if self.actuator_name != "wheels":
+            raise ActuatorModeError(
+                f"set_wheel_speeds: actuator is {self.actuator_name!r}; use {self._setter()}"
+            )
+        if not (math.isfinite(w_right) and math.isfinite(w_left)):
+            raise ValueError(
+                f"set_wheel_speeds: speeds must be finite, got {w_right!r}, {w_left!r}"
+            )
+        self._u = (float(w_right), float(w_left))
+        z = list(self._z)
+        z[IV], z[IW] = self._actuator.body_speeds(*self._u)  # type: ignore[attr-defined]
+        self._z = z
 
     @property
     def inputs(self) -> tuple[float, float]:

@@ -11,7 +11,8 @@ from pathlib import Path
 from emulator.config import RigConfig, parse_config
 from emulator.errors import ConfigError
 
-ROLES = ("master", "right", "left", "plant")
+#: ``plant_wheels``: the plant for real servo boards, following the wheel speeds they report.
+ROLES = ("master", "right", "left", "plant", "plant_wheels")
 
 
 def node_blob(cfg: RigConfig, role: str, out_dir: Path) -> bytes:

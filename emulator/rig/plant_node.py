@@ -20,12 +20,13 @@ from hostplant.plant import Plant
 from hostplant.seam import Seam
 
 
-def build_plant(cfg: RigConfig) -> Plant:
+def build_plant(cfg: RigConfig, actuator: str | None = None) -> Plant:
+    """The rig's plant; ``actuator`` overrides the configured one (``wheels`` for real boards)."""
     ini = cfg.initial
     return Plant(
         robot=cfg.robot,
         seam=Seam(cfg.seam),
-        actuator=cfg.run.actuator or "dcmotor",
+        actuator=actuator or cfg.run.actuator or "dcmotor",
         motor=cfg.motor,
         sensor=cfg.run.sensor or "touch",
         sensor_params=cfg.sensor,
@@ -42,13 +43,21 @@ def build_plant(cfg: RigConfig) -> Plant:
 
 
 class PlantNode:
-    """Request ``A`` (advance with schedules) -> sensors at the end; ``S`` -> counters."""
+    """Request ``A`` (advance with schedules) -> sensors at the end; ``S`` -> counters.
 
-    def __init__(self, cfg: RigConfig) -> None:
+    The schedules' values are what the actuator takes: duties (``dcmotor``), torques
+    (``ideal``) or, for real servo boards, the wheel speeds they report (``wheels``).
+    """
+
+    def __init__(self, cfg: RigConfig, actuator: str | None = None) -> None:
         self.cfg = cfg
-        self.plant = build_plant(cfg)
+        self.plant = build_plant(cfg, actuator)
         self.fcy = cfg.mcu.fosc_hz // 4
-        self.ideal = (cfg.run.actuator or "dcmotor") == "ideal"
+        self._set = {
+            "ideal": self.plant.set_torques,
+            "dcmotor": self.plant.set_duties,
+            "wheels": self.plant.set_wheel_speeds,
+        }[self.plant.actuator_name]
         # The robot starts when the MCUs have booted: plant time 0 is the start of quantum 1
         # (cycle = one tick), so row k of the log pairs the plant at t_k = k * tick with the
         # master's tick k, which starts at cycle (k + 1) * tick.
@@ -63,10 +72,7 @@ class PlantNode:
         return msg.encode_sense(p.adc_counts(), p.encoder_counts(), values)
 
     def _apply(self) -> None:
-        if self.ideal:
-            self.plant.set_torques(self.inputs[0], self.inputs[1])
-        else:
-            self.plant.set_duties(self.inputs[0], self.inputs[1])
+        self._set(self.inputs[0], self.inputs[1])
 
     def advance(self, end: int, right: msg.Schedule, left: msg.Schedule) -> None:
         events = sorted([(c, 0, v) for c, v in right] + [(c, 1, v) for c, v in left])
@@ -101,5 +107,5 @@ class PlantNode:
 
 
 def make_plant(config: bytes, peers: Mapping[str, Peer]) -> PlantNode:
-    _role, _out, cfg = parse_blob(config)
-    return PlantNode(cfg)
+    role, _out, cfg = parse_blob(config)
+    return PlantNode(cfg, "wheels" if role == "plant_wheels" else None)
