@@ -21,6 +21,7 @@ import math
 import os
 import signal
 import time
+from array import array
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -144,7 +145,7 @@ class _Pacer:
         self._clock = clock
         self._sleep = sleep
         self.t0 = 0.0
-        self.jitter: list[float] = []
+        self.jitter = array("d")  # 8 bytes a tick: an hour against hardware holds 2.9 MB
         self.misses = 0
 
     def start(self) -> None:
