@@ -113,8 +113,9 @@ class BusTracer:
         the pcap stamps each message at its own (repeated) START."""
         if self._closed:
             return
-        t0 = self.ns(done.start_cycle)
-        stretch = {k: self.ns(v) for k, v in done.stretch.items()} or None
+        ns = self.ns
+        t0 = ns(done.start_cycle)
+        stretch = {k: ns(v) for k, v in done.stretch.items()} if done.stretch else None
         if self.pcap is not None:
             self.pcap.transaction(t0, done.result, timing=self.timing, stretch=stretch)
         if self.vcd is not None and t0 < self.vcd_window_ns:

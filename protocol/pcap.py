@@ -77,17 +77,22 @@ class PcapWriter:
             raise FieldRangeError("bus", f"{bus} not in 0..{BUS_MAX}")
         self._fp = fp
         self.bus = bus
+        self._timing: BusTiming | None = None
+        self._start_byte_ns = (0, 0)
         fp.write(GlobalHeader.build({"snaplen": SNAPLEN}))
 
     def message(self, t_ns: int, msg: MessageResult) -> None:
         """One packet for one message, stamped ``t_ns`` (virtual ns since the run began)."""
+        self._fp.write(self._packet(t_ns, msg))
+
+    def _packet(self, t_ns: int, msg: MessageResult) -> bytes:
         if t_ns < 0:
             raise FieldRangeError("t_ns", f"{t_ns} is negative")
         m = msg.message
         wire = bytes((m.address_byte,)) + msg.data
         n = PSEUDO_HEADER_LEN + len(wire)
         sec, nsec = divmod(t_ns, NS_PER_S)
-        self._fp.write(record_image(sec, nsec, n, self.bus, m.flags, wire))
+        return record_image(sec, nsec, n, self.bus, m.flags, wire)
 
     def transaction(
         self,
@@ -104,13 +109,17 @@ class PcapWriter:
             for m in result.messages:
                 self.message(t, m)
             return
-        start_ns, byte_ns = timing.start_ns, timing.byte_ns
+        if timing is not self._timing:  # BusTiming is frozen: its durations are read once
+            self._timing, self._start_byte_ns = timing, (timing.start_ns, timing.byte_ns)
+        start_ns, byte_ns = self._start_byte_ns
         per_message: dict[int, int] = {}
         for (mi, _), v in (stretch or {}).items():
             per_message[mi] = per_message.get(mi, 0) + v
+        packets = []
         for i, m in enumerate(result.messages):
-            self.message(t, m)
+            packets.append(self._packet(t, m))
             t += start_ns + byte_ns * m.wire_bytes + per_message.get(i, 0)
+        self._fp.write(b"".join(packets))  # one write per transaction: same bytes, fewer calls
 
     def flush(self) -> None:
         self._fp.flush()

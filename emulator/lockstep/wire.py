@@ -238,8 +238,15 @@ def _pack_result(out: list[bytes], res: TransactionResult) -> None:
         out.append(_pack_acks(r.acks))
 
 
-def _unpack_result(buf: bytes, pos: int) -> tuple[TransactionResult, int]:
-    txn, pos = _unpack_transaction(buf, pos)
+def _unpack_result(
+    buf: bytes, pos: int, sent: tuple[Transaction, bytes] | None = None
+) -> tuple[TransactionResult, int]:
+    if sent is not None and buf.startswith(sent[1], pos):
+        # The reply echoes the transaction the caller sent: its bytes are those the caller
+        # encoded, so the value is the one it already holds (no second decode, ~2 us).
+        txn, pos = sent[0], pos + len(sent[1])
+    else:
+        txn, pos = _unpack_transaction(buf, pos)
     if len(buf) - pos < _U8.size:
         raise TruncatedError("result.count", f"need 1 byte at {pos}")
     (count,) = _U8.unpack_from(buf, pos)
@@ -329,6 +336,10 @@ def decode_stretch(buf: bytes) -> dict[tuple[int, int], int]:
     return out
 
 
+#: Bytes before the transaction in a transfer request (the u64 start cycle).
+TRANSFER_REQUEST_HEAD_LEN = _U64.size
+
+
 def encode_transfer_request(txn: Transaction, start_cycle: int) -> bytes:
     """Master -> slave process: ``u64 start_cycle`` then the transaction."""
     _check("start_cycle", start_cycle, U64_MAX)
@@ -360,14 +371,18 @@ def encode_transfer_reply(
 
 
 def decode_transfer_reply(
-    buf: bytes,
+    buf: bytes, *, sent: tuple[Transaction, bytes] | None = None
 ) -> tuple[TransactionResult, int, dict[tuple[int, int], int]]:
-    """(result, end cycle, stretch map)."""
+    """(result, end cycle, stretch map).
+
+    ``sent``: the transaction the caller sent and its :func:`encode_transaction` bytes; when the
+    reply echoes exactly those bytes, the result refers to that very value (it is equal to the
+    decoded one), otherwise the echo is decoded as usual."""
     buf = bytes(buf)
     if len(buf) < _CYCLE_COUNT.size:
         raise TruncatedError("end_cycle", f"need {_CYCLE_COUNT.size} bytes")
     end, count = _CYCLE_COUNT.unpack_from(buf)
     stretch, pos = _unpack_stretch(buf, _CYCLE_COUNT.size, count)
-    res, pos = _unpack_result(buf, pos)
+    res, pos = _unpack_result(buf, pos, sent)
     _finish(buf, pos, "transfer_reply")
     return res, end, stretch

@@ -45,7 +45,13 @@ class PeerBus(I2CBus):
         self._cycles = CycleTiming.from_bus_timing(timing, fosc_hz)
 
     def _targets_for(self, txn: Transaction) -> list[Peer]:
-        addrs = {m.addr for m in txn.messages}
+        msgs = txn.messages
+        first = msgs[0].addr
+        if first != GENERAL_CALL and all(m.addr == first for m in msgs):
+            # Every frame but the LATCH: one address, so no set and no sort.
+            peer = self._peers.get(first)
+            return [] if peer is None else [peer]
+        addrs = {m.addr for m in msgs}
         if GENERAL_CALL in addrs:
             return list(self._peers.values())
         return [self._peers[a] for a in sorted(addrs) if a in self._peers]
@@ -56,7 +62,8 @@ class PeerBus(I2CBus):
             result, stretch, _ = run_transaction(txn, at_cycle, [], self._cycles)
             return result, stretch
         request = OP_XFER + wire.encode_transfer_request(txn, at_cycle)
-        replies = [wire.decode_transfer_reply(p.call(request)) for p in targets]
+        sent = (txn, request[1 + wire.TRANSFER_REQUEST_HEAD_LEN :])
+        replies = [wire.decode_transfer_reply(p.call(request), sent=sent) for p in targets]
         if len(replies) == 1:
             return replies[0][0], replies[0][2]
         return _combine([r[0] for r in replies]), _max_stretch([r[2] for r in replies])
@@ -64,6 +71,15 @@ class PeerBus(I2CBus):
 
 def _combine(results: list[TransactionResult]) -> TransactionResult:
     """Wired-AND of several slaves' answers to one write-only transaction."""
+    first = results[0]
+    if first.ok and all(r == first for r in results):
+        # Every LATCH: all slaves ACKed every byte alike, so the wired-AND is that same answer
+        # (tests/rig/test_perf_master_peerbus.py checks it against the general combination).
+        return first
+    return _combine_general(results)
+
+
+def _combine_general(results: list[TransactionResult]) -> TransactionResult:
     txn = results[0].transaction
     msgs: list[MessageResult] = []
     for i, msg in enumerate(txn.messages):
