@@ -158,6 +158,10 @@ class FixedLaw:
         self.beta_min = to_fixed(g.beta_min, f.beta)
         self.beta_max = to_fixed(g.beta_max, f.beta)
         self.one_sin = SIN_ONE
+        # (u1 +- u2) read with one more fraction bit is (u1 +- u2)/2: built once, so the Alu's
+        # conversion plan for T1/T2 (kept by the format's identity) is computed once.
+        self.half_u = Q(f.u.int_bits - 1, f.u.frac_bits + 1, f.u.width)
+        self.t_is_wire = f.T == f.wire
         # Curvature table ("compile time"): segment starts and omega_r = v_r*kappa per segment;
         # past the end (and before 0) omega_r = 0, as Seam.curvature says.
         starts = seam.segment_starts
@@ -174,6 +178,8 @@ class FixedLaw:
     # -- helpers -------------------------------------------------------------------------------
 
     def _mulc(self, x: int, fx: Q, c: Const, fout: Q, name: str) -> int:
+        if fx.frac_bits + c.fmt.frac_bits >= fout.frac_bits:  # _mul's common case, inlined
+            return self.alu.mul(x, fx, c.raw, c.fmt, fout, name=name)
         return self._mul(x, fx, c.raw, c.fmt, fout, name)
 
     def _mul(self, a: int, fa: Q, b: int, fb: Q, fout: Q, name: str) -> int:
@@ -326,8 +332,8 @@ class FixedLaw:
         """(u1 +- u2)/2 -> wire torque: the halving is free (one more fraction bit). A narrowed
         ``T`` group rounds to its LSB first and is then re-expressed in wire units (exact)."""
         f = self.f
-        half = Q(f.u.int_bits - 1, f.u.frac_bits + 1, f.u.width)
-        if f.T == f.wire:
+        half = self.half_u
+        if self.t_is_wire:
             return self.alu.convert(total, half, f.wire, name=name)
         narrow = self.alu.convert(total, half, f.T, name=f"{name}_narrow")
         return self.alu.convert(narrow, f.T, f.wire, name=name)
@@ -339,16 +345,21 @@ class FixedLaw:
         self.s_hat = self.alu.add(self.s_hat, self.ds, self.f.s, name="s_hat")
         # ``out`` was just built by evaluate and nobody holds it yet: set its cycles in place
         # (dataclasses.replace of 28 fields cost ~7 us, a tenth of the step).
-        object.__setattr__(out, "cycles", self._tee.cycles - start)
+        object.__setattr__(out, "cycles", self._tee.cycles + self.alu.held_cycles - start)
         return out
 
     def step(
         self, adc_counts: tuple[int, int, int], speed_raw_r: int, speed_raw_l: int
     ) -> FixedOutput:
-        """One master tick from what the firmware reads; updates beta-hats and s_hat."""
+        """One master tick from what the firmware reads; updates beta-hats and s_hat.
+
+        The Alu holds the step's charges: they reach the sink as one block when the step ends
+        (the law touches no SFR and reads no clock, so an event falling due meanwhile fires at
+        the same cycle either way and the MCU's clock and busy count end the same; one device
+        ``spend`` per tick instead of ~80 is the point)."""
         start = self._tee.cycles
         self._trig = None
-        self._tee.hold()
+        self.alu.hold()
         try:
             e1, e2, e3, v, omega = self.decode(adc_counts, speed_raw_r, speed_raw_l)
             omega_r = self.omega_r_lookup()
@@ -356,7 +367,7 @@ class FixedLaw:
                                 trig=self._trig)
             return self._advance(out, start)
         finally:
-            self._tee.release()
+            self.alu.release()
 
     def step_si(
         self, e1: float, e2: float, e3: float, v: float, omega: float,
@@ -366,13 +377,13 @@ class FixedLaw:
 
         ``omega_r`` None: from the curvature table at s_hat, as :meth:`step` does."""
         start = self._tee.cycles
-        self._tee.hold()
+        self.alu.hold()
         try:
             q = self.quantise_si(e1, e2, e3, v, omega)
             w_r = self.omega_r_lookup() if omega_r is None else to_fixed(omega_r, self.f.rate)
             return self._advance(self.evaluate(*q, w_r, self.beta1, self.beta2), start)
         finally:
-            self._tee.release()
+            self.alu.release()
 
     def set_estimates(self, beta1: float, beta2: float) -> None:
         """Overwrite the estimates (open-loop comparison: both laws get the same state)."""
@@ -388,33 +399,17 @@ class FixedLaw:
 class _Tee:
     """Forwards cycles to the caller's sink and keeps a running total (per-step cycle counts).
 
-    Inside :meth:`FixedLaw.step` the cycles are held and reach the sink as one block when the
-    step ends (:meth:`hold`/:meth:`release`): the law touches no SFR and reads no clock, so an
-    event falling due meanwhile fires at the same cycle either way and the MCU's clock and busy
-    count end the same; one device ``spend`` per tick instead of ~80 is the point.
+    Inside :meth:`FixedLaw.step` the Alu holds its charges, so a step reaches the tee (and the
+    sink) as one block.
     """
 
-    __slots__ = ("cycles", "_spend", "_held", "_holding")
+    __slots__ = ("cycles", "_spend")
 
     def __init__(self, sink: CycleSink | None) -> None:
         self.cycles = 0
         self._spend = sink.spend if sink is not None else None
-        self._held = 0
-        self._holding = False
 
     def spend(self, cycles: int) -> None:
         self.cycles += cycles
-        if self._holding:
-            self._held += cycles
-        elif self._spend is not None:
+        if self._spend is not None:
             self._spend(cycles)
-
-    def hold(self) -> None:
-        """Collect cycles from now on instead of forwarding each charge."""
-        self._holding = True
-
-    def release(self) -> None:
-        """Forward what was held as one charge and go back to forwarding each one."""
-        held, self._held, self._holding = self._held, 0, False
-        if held and self._spend is not None:
-            self._spend(held)

@@ -14,11 +14,12 @@ truncates toward zero.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from enum import Enum
 from typing import Protocol
 
 from firmware.fixedpoint import costs
-from firmware.fixedpoint.ops import div_sat, rescale, saturate, shr_round, wrap
+from firmware.fixedpoint.ops import div_sat, saturate, shr_round, wrap
 from firmware.fixedpoint.recorder import RangeRecorder
 from firmware.fixedpoint.trig import BAM_BITS, SIN_FMT, cos_bam, rad_to_bam_const, sin_bam
 from firmware.fixedpoint.types import BYTE_BITS, INT16_BITS, INT32_BITS, Q
@@ -85,6 +86,12 @@ _NARROW = {
 }
 
 
+def _half(shift: int) -> int:
+    """What :func:`~firmware.fixedpoint.ops.shr_round` adds before shifting by ``shift``:
+    ``(x + _half(n)) >> n == shr_round(x, n)`` for every ``n >= 0``."""
+    return 1 << (shift - 1) if shift > 0 else 0
+
+
 def _narrow_cost(from_bytes: int, to_bytes: int, mode: Overflow) -> int:
     """Saturating narrowing is a check; wrapping just takes the low bytes (free)."""
     if to_bytes >= from_bytes or mode is WRAP:
@@ -104,26 +111,65 @@ def _widen_cost(from_bytes: int, to_bytes: int) -> int:
     return costs.SIGN_EXTEND_CYCLES + (to_bytes - from_bytes - 1)
 
 
-class Alu:
-    """Fixed-point operations that charge their PIC18 cycles to ``sink``."""
+#: A multiply's or conversion's plan: its formats and mode (kept, and compared by identity), the
+#: rounding half and shift, and the cycle cost -- everything but the operands.
+_Plan = tuple[Q, Q, Q, "Overflow", int, int, int]
+_PlanKey = str | tuple[int, int, int, bool]
 
-    __slots__ = ("sink", "recorder", "_spend", "_bam", "_mul_plan")
+
+class Alu:
+    """Fixed-point operations that charge their PIC18 cycles to ``sink``.
+
+    Between :meth:`hold` and :meth:`release` the charges are collected and reach the sink as one
+    (for a caller that knows nothing can observe the clock in between, like the control law).
+    """
+
+    __slots__ = ("sink", "recorder", "_spend", "_bam", "_mul_plan", "_convert_plan", "_held")
 
     def __init__(self, sink: CycleSink | None = None, recorder: RangeRecorder | None = None):
         self.sink: CycleSink = sink if sink is not None else CycleCounter()
         self.recorder = recorder
-        self._spend = self.sink.spend
+        self._spend: Callable[[int], object] = self.sink.spend
         self._bam: dict[Q, tuple[int, int, int]] = {}
-        #: (id fa, id fb, id fout, SAT?) -> (fa, fb, fout, shift, cost): a law uses a handful of
-        #: format triples, so the cost is computed once per triple (the objects are kept and
-        #: compared by identity, so a reused id can never pick a stale entry).
-        self._mul_plan: dict[tuple[int, int, int, bool], tuple[Q, Q, Q, int, int]] = {}
+        # Plans of mul and convert, keyed by the result's name (a law names every operation and
+        # uses each name with one set of formats) or, unnamed, by the formats' identities. Why:
+        # the formats are compile-time constants, so the shift and cost are computed once per
+        # call site instead of once per call (~10 cost-function calls for a convert). An entry is
+        # used only when its kept formats and mode are the very objects passed, so a name reused
+        # with other formats (or a reused id) just computes a fresh plan.
+        self._mul_plan: dict[_PlanKey, _Plan] = {}
+        self._convert_plan: dict[_PlanKey, _Plan] = {}
+        self._held: list[int] | None = None
 
     # -- bookkeeping ---------------------------------------------------------------------------
 
     def charge(self, cycles: int) -> None:
         """Charge glue code the caller models itself (e.g. datasheet costs of its branches)."""
         self._spend(cycles)
+
+    def hold(self) -> None:
+        """Collect the charges from now on instead of spending each on the sink at once.
+
+        Why a list's ``append``: it is the cheapest call there is, and the law makes ~80 charges
+        a step."""
+        if self._held is None:
+            self._held = []
+            self._spend = self._held.append
+
+    @property
+    def held_cycles(self) -> int:
+        """Cycles held since :meth:`hold` and not yet released (0 when not holding)."""
+        return sum(self._held) if self._held else 0
+
+    def release(self) -> int:
+        """Spend what was held as one charge (none if nothing was), go back to spending each
+        charge at once; returns the cycles released."""
+        held, self._held = self._held, None
+        self._spend = self.sink.spend
+        total = sum(held) if held else 0
+        if total:
+            self._spend(total)
+        return total
 
     def observe(self, name: str, raw: int, fmt: Q) -> None:
         """Record a value for the range report (instrumentation: costs nothing)."""
@@ -150,15 +196,26 @@ class Alu:
 
     # -- add, subtract, negate -----------------------------------------------------------------
 
+    # add, sub, mul and convert handle an in-range named result (the common case, where _fit
+    # would only record it) themselves: one call fewer on the law's ~60 operations a step.
+
     def add(self, a: int, b: int, fmt: Q, *, mode: Overflow = SAT, name: str | None = None) -> int:
         """a + b, both in ``fmt``."""
         self._spend((_ADD_SAT if mode is SAT else _ADD_WRAP)[fmt.nbytes])
-        return self._fit(a + b, fmt, mode, name)
+        v = a + b
+        if fmt.min_raw <= v <= fmt.max_raw and name is not None and self.recorder is not None:
+            self.recorder.observe(name, v, fmt)
+            return v
+        return self._fit(v, fmt, mode, name)
 
     def sub(self, a: int, b: int, fmt: Q, *, mode: Overflow = SAT, name: str | None = None) -> int:
         """a - b, both in ``fmt``."""
         self._spend((_SUB_SAT if mode is SAT else _SUB_WRAP)[fmt.nbytes])
-        return self._fit(a - b, fmt, mode, name)
+        v = a - b
+        if fmt.min_raw <= v <= fmt.max_raw and name is not None and self.recorder is not None:
+            self.recorder.observe(name, v, fmt)
+            return v
+        return self._fit(v, fmt, mode, name)
 
     def neg(self, a: int, fmt: Q, *, mode: Overflow = SAT, name: str | None = None) -> int:
         """-a; only -min does not fit (SAT gives max, WRAP gives min)."""
@@ -171,16 +228,18 @@ class Alu:
             name: str | None = None) -> int:
         """a * b into ``fout``: exact product (16x16->32 or 32x32->64), dropped fraction bits
         rounded half up, then saturated or wrapped to ``fout``."""
-        key = (id(fa), id(fb), id(fout), mode is SAT)
+        key: _PlanKey = name if name is not None else (id(fa), id(fb), id(fout), mode is SAT)
         plan = self._mul_plan.get(key)
-        if plan is not None and plan[0] is fa and plan[1] is fb and plan[2] is fout:
-            shift = plan[3]
-            self._spend(plan[4])
-            return self._fit(shr_round(a * b, shift), fout, mode, name)
-        shift, cost = self._mul_cost(fa, fb, fout, mode)
-        self._mul_plan[key] = (fa, fb, fout, shift, cost)
-        self._spend(cost)
-        return self._fit(shr_round(a * b, shift), fout, mode, name)
+        if plan is None or not (plan[0] is fa and plan[1] is fb and plan[2] is fout
+                                and plan[3] is mode):
+            shift, cost = self._mul_cost(fa, fb, fout, mode)
+            plan = self._mul_plan[key] = (fa, fb, fout, mode, _half(shift), shift, cost)
+        self._spend(plan[6])
+        v = (a * b + plan[4]) >> plan[5]  # shr_round with the plan's half and shift
+        if fout.min_raw <= v <= fout.max_raw and name is not None and self.recorder is not None:
+            self.recorder.observe(name, v, fout)
+            return v
+        return self._fit(v, fout, mode, name)
 
     @staticmethod
     def _mul_cost(fa: Q, fb: Q, fout: Q, mode: Overflow) -> tuple[int, int]:
@@ -207,6 +266,22 @@ class Alu:
                 name: str | None = None) -> int:
         """Move ``x`` from ``src`` to ``dst``: dropped fraction bits round half up, added ones are
         zero; the value saturates or wraps to ``dst``."""
+        key: _PlanKey = name if name is not None else (id(src), id(dst), 0, mode is SAT)
+        plan = self._convert_plan.get(key)
+        if plan is None or not (plan[0] is src and plan[1] is dst and plan[3] is mode):
+            shift, cost = self._convert_cost(src, dst, mode)
+            plan = self._convert_plan[key] = (src, dst, dst, mode, _half(shift), shift, cost)
+        self._spend(plan[6])
+        shift = plan[5]
+        v = (x + plan[4]) >> shift if shift >= 0 else x << -shift  # rescale(x, shift)
+        if dst.min_raw <= v <= dst.max_raw and name is not None and self.recorder is not None:
+            self.recorder.observe(name, v, dst)
+            return v
+        return self._fit(v, dst, mode, name)
+
+    @staticmethod
+    def _convert_cost(src: Q, dst: Q, mode: Overflow) -> tuple[int, int]:
+        """(shift, cycles) of :meth:`convert` for these formats."""
         shift = src.frac_bits - dst.frac_bits
         wbytes = max(src.nbytes, dst.nbytes)
         cost = _widen_cost(src.nbytes, dst.nbytes)
@@ -219,8 +294,7 @@ class Alu:
             if mode is SAT:
                 cost += 2 * costs.compare_cycles(wbytes)
         cost += _narrow_cost(wbytes, dst.nbytes, mode)
-        self._spend(cost)
-        return self._fit(rescale(x, shift), dst, mode, name)
+        return shift, cost
 
     def div(self, a: int, fa: Q, b: int, fb: Q, fout: Q, *, name: str | None = None) -> int:
         """a / b into ``fout`` (16 bits) with the 32/16 routine: truncated toward zero, saturated;
