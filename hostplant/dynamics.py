@@ -89,8 +89,31 @@ def zoh_rows(a: FloatMatrix, b: FloatMatrix, h: float) -> tuple[Row, ...]:
 
 
 def apply_rows(rows: tuple[Row, ...], z: list[float], u1: float, u2: float) -> list[float]:
-    """One exact sub-step: Φ·z + Γ·u, with the integrator states' identity columns added."""
-    v, w, i1, i2 = z[0], z[1], z[2], z[3]
+    """One exact sub-step: Φ·z + Γ·u, with the integrator states' identity columns added.
+
+    Written out row by row (one line per state, in the order of the indices above) rather than
+    as a comprehension: the same products and sums in the same order, so the same floats, at
+    two thirds of the cost (the plant runs this ~20 times a tick)."""
+    v, w, i1, i2 = z[IV], z[IW], z[II1], z[II2]
+    k0, k1, k2, k3, k4, k5, k6, k7 = rows
+    return [
+        k0[0] * v + k0[1] * w + k0[2] * i1 + k0[3] * i2 + k0[4] * u1 + k0[5] * u2,
+        k1[0] * v + k1[1] * w + k1[2] * i1 + k1[3] * i2 + k1[4] * u1 + k1[5] * u2,
+        k2[0] * v + k2[1] * w + k2[2] * i1 + k2[3] * i2 + k2[4] * u1 + k2[5] * u2,
+        k3[0] * v + k3[1] * w + k3[2] * i1 + k3[3] * i2 + k3[4] * u1 + k3[5] * u2,
+        k4[0] * v + k4[1] * w + k4[2] * i1 + k4[3] * i2 + k4[4] * u1 + k4[5] * u2 + z[IPHI],
+        k5[0] * v + k5[1] * w + k5[2] * i1 + k5[3] * i2 + k5[4] * u1 + k5[5] * u2 + z[ITH1],
+        k6[0] * v + k6[1] * w + k6[2] * i1 + k6[3] * i2 + k6[4] * u1 + k6[5] * u2 + z[ITH2],
+        k7[0] * v + k7[1] * w + k7[2] * i1 + k7[3] * i2 + k7[4] * u1 + k7[5] * u2 + z[IDIST],
+    ]
+
+
+def apply_rows_general(
+    rows: tuple[Row, ...], z: list[float], u1: float, u2: float
+) -> list[float]:
+    """:func:`apply_rows` as a loop over the rows (the definition its written-out form follows;
+    tests/hostplant/test_perf_master_dynamics.py checks the two agree bit for bit)."""
+    v, w, i1, i2 = z[IV], z[IW], z[II1], z[II2]
     out = [
         r0 * v + r1 * w + r2 * i1 + r3 * i2 + g0 * u1 + g1 * u2 for r0, r1, r2, r3, g0, g1 in rows
     ]
@@ -130,14 +153,28 @@ class Stepper:
 
         ``z[IDIST]`` must be 0 on entry; it is 0 again in the returned state.
         """
+        return self.steps(z, x, y, u1, u2, h, 1)
+
+    def steps(
+        self, z: list[float], x: float, y: float, u1: float, u2: float, h: float, n: int
+    ) -> tuple[list[float], float, float]:
+        """``n`` calls of :meth:`step` in one: the rows are looked up once, and each step's
+        cos/sin of its start angle are the previous step's end values (the same floats of the
+        same angle), so a step costs two trig calls fewer. The arithmetic is step's, unchanged."""
         rows = self.half_rows(h)
-        zm = apply_rows(rows, z, u1, u2)
-        z1 = apply_rows(rows, zm, u1, u2)
-        v0, v1 = z[IV], z1[IV]
-        p0, pm, p1 = z[IPHI], zm[IPHI], z1[IPHI]
-        cm, sm = math.cos(pm), math.sin(pm)
-        dist, c = z1[IDIST], h / 6.0
-        z1[IDIST] = 0.0
-        x += cm * dist + c * (v0 * (math.cos(p0) - cm) + v1 * (math.cos(p1) - cm))
-        y += sm * dist + c * (v0 * (math.sin(p0) - sm) + v1 * (math.sin(p1) - sm))
-        return z1, x, y
+        c = h / 6.0
+        p0 = z[IPHI]
+        c0, s0 = math.cos(p0), math.sin(p0)
+        for _ in range(n):
+            zm = apply_rows(rows, z, u1, u2)
+            z1 = apply_rows(rows, zm, u1, u2)
+            v0, v1 = z[IV], z1[IV]
+            pm, p1 = zm[IPHI], z1[IPHI]
+            cm, sm = math.cos(pm), math.sin(pm)
+            c1, s1 = math.cos(p1), math.sin(p1)
+            dist = z1[IDIST]
+            z1[IDIST] = 0.0
+            x += cm * dist + c * (v0 * (c0 - cm) + v1 * (c1 - cm))
+            y += sm * dist + c * (v0 * (s0 - sm) + v1 * (s1 - sm))
+            z, c0, s0 = z1, c1, s1
+        return z, x, y

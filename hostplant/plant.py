@@ -168,12 +168,11 @@ class Plant:
         rest = duration_s - n * dt
         z, x, y = self._z, self._x, self._y
         u1, u2 = self._u
-        step = self._stepper.step
-        for _ in range(n):
-            z, x, y = step(z, x, y, u1, u2, dt)
+        if n:
+            z, x, y = self._stepper.steps(z, x, y, u1, u2, dt, n)
         self._k += n
         if rest > _STEP_EPS * dt:
-            z, x, y = step(z, x, y, u1, u2, rest)
+            z, x, y = self._stepper.step(z, x, y, u1, u2, rest)
             self._t_anchor, self._k = self.t + rest, 0
         self._z, self._x, self._y = z, x, y
 
