@@ -90,6 +90,7 @@ def format_cell(value: Cell) -> str:
 #: format_cell for the two exact types a row holds, by type (the rig writes ~55 cells a tick):
 #: the same text, without the isinstance chain; any other type goes through format_cell.
 _EXACT_TEXT: dict[type, Callable[[Any], str]] = {float: float.__repr__, int: int.__str__}
+_EXACT_TYPES = frozenset(_EXACT_TEXT)
 
 
 class LogWriter:
@@ -110,11 +111,16 @@ class LogWriter:
             extra = sorted(set(row) - set(self.columns))
             missing = sorted(set(self.columns) - set(row))
             raise KeyError(f"log row: missing columns {missing}, unknown columns {extra}")
-        fast = _EXACT_TEXT
         cells = [row[c] for c in self.columns]
-        self._file.write(
-            ",".join([f(v) if (f := fast.get(type(v))) else format_cell(v) for v in cells]) + "\n"
-        )
+        if _EXACT_TYPES.issuperset(map(type, cells)):
+            # Every cell an exact float or int (every rig row): the list's repr is each cell's
+            # repr (float.__repr__, and int's repr is its str) joined by ", " -- format_cell's
+            # text, built in C; no repr of a float or int holds ", ".
+            text = repr(cells)[1:-1].replace(", ", ",")
+        else:
+            fast = _EXACT_TEXT
+            text = ",".join([f(v) if (f := fast.get(type(v))) else format_cell(v) for v in cells])
+        self._file.write(text + "\n")
         self.rows += 1
 
     def close(self) -> None:
