@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
+from operator import attrgetter, truediv
 
 from firmware.fixedpoint import costs
 from firmware.fixedpoint.alu import WRAP, Alu, CycleSink
@@ -88,11 +89,14 @@ class FixedOutput:
     def si(self) -> dict[str, float]:
         """Every output in SI (same keys as :class:`firmware.reference.ControlOutput` where the
         two share a quantity)."""
-        fmts = self.formats  # value() inlined: 27 names per tick on the master
-        return {
-            name: getattr(self, name) / (1 << getattr(fmts, group).frac_bits)
-            for name, group in VARIABLE_GROUP.items()
-        }
+        # value() of each name, in C: the raws by one attrgetter, each divided by its format's
+        # 1 << frac_bits (27 names per tick on the master).
+        return dict(zip(_SI_NAMES, map(truediv, _SI_RAWS(self), self.formats.si_divisors)))
+
+
+#: The names si() reports (VARIABLE_GROUP's order, as LawFormats.si_divisors) and their getter.
+_SI_NAMES = tuple(VARIABLE_GROUP)
+_SI_RAWS = attrgetter(*_SI_NAMES)
 
 
 RAW_FIELDS = tuple(f.name for f in fields(FixedOutput) if f.name not in ("formats", "cycles"))

@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from firmware.fixedpoint.trig import SIN_FMT
 from firmware.fixedpoint.types import INT16_BITS, INT32_BITS, Q, to_fixed
@@ -83,6 +83,13 @@ class LawFormats:
     s: Q
     sin: Q = SIN_FMT
     wire: Q = T_WIRE_FMT  # T1/T2 leave the law in wire units whatever ``T`` is narrowed to
+    #: ``1 << frac_bits`` of each :data:`VARIABLE_GROUP` name's format, in that order: what a raw
+    #: output is divided by for its SI value (derived once; the master converts 27 per tick).
+    si_divisors: tuple[int, ...] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        divisors = tuple(1 << getattr(self, group).frac_bits for group in VARIABLE_GROUP.values())
+        object.__setattr__(self, "si_divisors", divisors)
 
     @classmethod
     def build(cls, frac_bits_override: Mapping[str, int] | None = None) -> LawFormats:

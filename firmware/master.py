@@ -108,7 +108,12 @@ def law_si(out: Any, **extra: float) -> LawValues:
             if part is not None:
                 si.update({n: getattr(part, n) for n in LAW_FIELDS if hasattr(part, n)})
     si.update(extra)
+    if si.keys() >= _LAW_FIELD_SET:  # every field given (the fixed law each tick): positional
+        return LawValues(*map(float, map(si.__getitem__, LAW_FIELDS)))
     return LawValues(**{name: float(si[name]) for name in LAW_FIELDS if name in si})
+
+
+_LAW_FIELD_SET = frozenset(LAW_FIELDS)
 
 
 def law_s_hat(law: Any) -> float:

@@ -8,6 +8,7 @@ Requests: ``T`` (run one quantum with the ADC inputs of its start; reply: the ti
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -35,6 +36,8 @@ _LAW_TO_LOG = {
     "omega_tilde": "omega_tilde", "alpha1": "alpha1", "alpha2": "alpha2",
     "beta1_hat": "beta1_hat", "beta2_hat": "beta2_hat", "u1": "u1", "u2": "u2",
 }
+#: The law values of a record in _LAW_TO_LOG's order, read in one call.
+_LAW_VALUES = operator.attrgetter(*_LAW_TO_LOG.values())
 NAN = math.nan
 #: The master FixedLaw's RangeRecorder report, written into the run directory
 #: (emulator/compare_ranges.py; docs/fixed-point.md "Closed-loop tolerances").
@@ -95,9 +98,7 @@ class MasterNode:
         out = dict.fromkeys(MASTER_FIELDS, NAN)
         if recs:
             r = recs[-1]
-            law = r.law
-            for key, name in _LAW_TO_LOG.items():
-                out[key] = getattr(law, name)
+            out.update(zip(_LAW_TO_LOG, _LAW_VALUES(r.law)))
             out["tick_cycle"] = float(r.start_cycle)
             out["T1"] = r.T1_raw * self.lsb
             out["T2"] = r.T2_raw * self.lsb
@@ -105,7 +106,7 @@ class MasterNode:
             out["i2c_retries"] = float(sum(x.retries for x in recs))
         out["busy_cycles"] = float(busy)
         out["bus_cycles"] = float(bus)
-        return [out[f] for f in MASTER_FIELDS]
+        return list(map(out.__getitem__, MASTER_FIELDS))
 
     def handle(self, request: bytes) -> bytes:
         op = request[:1]
