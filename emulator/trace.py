@@ -69,6 +69,10 @@ class BusTracer:
         self._closed = False
         self._last_vcd_end_ns: int | None = None
         self.recorded = 0
+        #: Whole ns per cycle when Fosc divides 4e9 (100 at 40 MHz): then cycles_to_ns(c) is
+        #: exactly c * k (its rounding half is below one Fosc), a multiply instead of two calls.
+        whole, rest = divmod(OSC_NS_PER_CYCLE_NUM, fosc_hz)
+        self._ns_per_cycle: int | None = whole if rest == 0 else None
 
     @classmethod
     def to_files(
@@ -113,9 +117,10 @@ class BusTracer:
         the pcap stamps each message at its own (repeated) START."""
         if self._closed:
             return
-        ns = self.ns
+        k = self._ns_per_cycle
+        ns = self.ns if k is None else k.__mul__
         t0 = ns(done.start_cycle)
-        stretch = {k: ns(v) for k, v in done.stretch.items()} if done.stretch else None
+        stretch = {key: ns(v) for key, v in done.stretch.items()} if done.stretch else None
         if self.pcap is not None:
             self.pcap.transaction(t0, done.result, timing=self.timing, stretch=stretch)
         if self.vcd is not None and t0 < self.vcd_window_ns:

@@ -20,6 +20,9 @@ SDA_ID = '"'
 BITS_PER_BYTE = 8
 HIGH = 1
 LOW = 0
+#: The value-change lines of each level (the text is fixed, so it is built once).
+_SCL_TEXT = {level: f"{level}{SCL_ID}\n" for level in (LOW, HIGH)}
+_SDA_TEXT = {level: f"{level}{SDA_ID}\n" for level in (LOW, HIGH)}
 
 _HEADER = f"""$version wmr-rig protocol.vcd $end
 $timescale 1ns $end
@@ -47,28 +50,34 @@ class VcdWriter:
         self._scl = HIGH
         self._sda = HIGH
         self._closed = False
+        self._bit_ns = timing.bit_ns
+        self._out: list[str] = []  # the current transaction's text (one write per transaction)
         fp.write(_HEADER)
 
     # --- low level -----------------------------------------------------------------------------
 
     def _set(self, t: int, *, scl: int | None = None, sda: int | None = None) -> None:
+        """Value changes at ``t`` (only what differs is written; the timestamp only when the
+        time moved). The text goes to the transaction's buffer, written once at its end."""
         if t < self._t:
             raise ValueError(f"t: {t} ns is before the last edge at {self._t} ns")
-        out = []
-        if scl is not None and scl != self._scl:
-            self._scl = scl
-            out.append(f"{scl}{SCL_ID}\n")
-        if sda is not None and sda != self._sda:
-            self._sda = sda
-            out.append(f"{sda}{SDA_ID}\n")
-        if out:
-            if t != self._t:
-                out.insert(0, f"#{t}\n")
-                self._t = t
-            self._fp.write("".join(out))
+        scl_moves = scl is not None and scl != self._scl
+        sda_moves = sda is not None and sda != self._sda
+        if not (scl_moves or sda_moves):
+            return
+        out = self._out
+        if t != self._t:
+            out.append(f"#{t}\n")
+            self._t = t
+        if scl_moves:
+            self._scl = scl  # type: ignore[assignment]
+            out.append(_SCL_TEXT[scl])  # type: ignore[index]
+        if sda_moves:
+            self._sda = sda  # type: ignore[assignment]
+            out.append(_SDA_TEXT[sda])  # type: ignore[index]
 
     def _bit(self, w: int, value: int) -> int:
-        bit = self.timing.bit_ns
+        bit = self._bit_ns
         self._set(w, scl=LOW)
         self._set(w + bit // 4, sda=value)
         self._set(w + bit // 2, scl=HIGH)
@@ -76,7 +85,7 @@ class VcdWriter:
 
     def _edge_window(self, w: int, sda_before: int, sda_after: int) -> int:
         """Repeated START (1 -> 0) or STOP (0 -> 1): SDA moves at 3T/4 while SCL is high."""
-        bit = self.timing.bit_ns
+        bit = self._bit_ns
         self._set(w, scl=LOW)
         self._set(w + bit // 4, sda=sda_before)
         self._set(w + bit // 2, scl=HIGH)
@@ -101,7 +110,17 @@ class VcdWriter:
         for key, ns in stretch.items():
             if ns < 0 or (ns and key not in drawn):
                 raise ValueError(f"stretch: {key}: {ns} ns does not belong to a byte on the wire")
-        bit = self.timing.bit_ns
+        bit = self._bit_ns
+        try:
+            return self._draw(t_start_ns, result, stretch, bit)
+        finally:
+            self._fp.write("".join(self._out))
+            self._out.clear()
+
+    def _draw(
+        self, t_start_ns: int, result: TransactionResult, stretch: dict[tuple[int, int], int],
+        bit: int,
+    ) -> int:
         self._set(t_start_ns + bit // 2, sda=LOW)  # START
         t = t_start_ns + bit
         for i, m in enumerate(result.messages):

@@ -98,7 +98,7 @@ class MasterNode:
         out = dict.fromkeys(MASTER_FIELDS, NAN)
         if recs:
             r = recs[-1]
-            out.update(zip(_LAW_TO_LOG, _LAW_VALUES(r.law)))
+            out.update(zip(_LAW_TO_LOG, _LAW_VALUES(r.law), strict=True))
             out["tick_cycle"] = float(r.start_cycle)
             out["T1"] = r.T1_raw * self.lsb
             out["T2"] = r.T2_raw * self.lsb
