@@ -63,7 +63,13 @@ class PeerBus(I2CBus):
             return result, stretch
         request = OP_XFER + wire.encode_transfer_request(txn, at_cycle)
         sent = (txn, request[1 + wire.TRANSFER_REQUEST_HEAD_LEN :])
-        replies = [wire.decode_transfer_reply(p.call(request), sent=sent) for p in targets]
+        raw = [p.call(request) for p in targets]
+        first = wire.decode_transfer_reply(raw[0], sent=sent)
+        # The slaves answer a LATCH with the very same bytes: a decode is a function of the
+        # bytes (and values are frozen), so an identical reply reuses the first one's.
+        replies = [first if r == raw[0] else wire.decode_transfer_reply(r, sent=sent)
+                   for r in raw[1:]]
+        replies.insert(0, first)
         if len(replies) == 1:
             return replies[0][0], replies[0][2]
         return _combine([r[0] for r in replies]), _max_stretch([r[2] for r in replies])

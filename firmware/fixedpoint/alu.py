@@ -196,15 +196,16 @@ class Alu:
 
     # -- add, subtract, negate -----------------------------------------------------------------
 
-    # add, sub, mul and convert handle an in-range named result (the common case, where _fit
-    # would only record it) themselves: one call fewer on the law's ~60 operations a step.
+    # add, sub, mul and convert handle an in-range result (the common case, where _fit would
+    # only record it) themselves: one call fewer on the law's ~70 operations a step.
 
     def add(self, a: int, b: int, fmt: Q, *, mode: Overflow = SAT, name: str | None = None) -> int:
         """a + b, both in ``fmt``."""
         self._spend((_ADD_SAT if mode is SAT else _ADD_WRAP)[fmt.nbytes])
         v = a + b
-        if fmt.min_raw <= v <= fmt.max_raw and name is not None and self.recorder is not None:
-            self.recorder.observe(name, v, fmt)
+        if fmt.min_raw <= v <= fmt.max_raw:
+            if name is not None and self.recorder is not None:
+                self.recorder.observe(name, v, fmt)
             return v
         return self._fit(v, fmt, mode, name)
 
@@ -212,8 +213,9 @@ class Alu:
         """a - b, both in ``fmt``."""
         self._spend((_SUB_SAT if mode is SAT else _SUB_WRAP)[fmt.nbytes])
         v = a - b
-        if fmt.min_raw <= v <= fmt.max_raw and name is not None and self.recorder is not None:
-            self.recorder.observe(name, v, fmt)
+        if fmt.min_raw <= v <= fmt.max_raw:
+            if name is not None and self.recorder is not None:
+                self.recorder.observe(name, v, fmt)
             return v
         return self._fit(v, fmt, mode, name)
 
@@ -236,8 +238,9 @@ class Alu:
             plan = self._mul_plan[key] = (fa, fb, fout, mode, _half(shift), shift, cost)
         self._spend(plan[6])
         v = (a * b + plan[4]) >> plan[5]  # shr_round with the plan's half and shift
-        if fout.min_raw <= v <= fout.max_raw and name is not None and self.recorder is not None:
-            self.recorder.observe(name, v, fout)
+        if fout.min_raw <= v <= fout.max_raw:
+            if name is not None and self.recorder is not None:
+                self.recorder.observe(name, v, fout)
             return v
         return self._fit(v, fout, mode, name)
 
@@ -274,8 +277,9 @@ class Alu:
         self._spend(plan[6])
         shift = plan[5]
         v = (x + plan[4]) >> shift if shift >= 0 else x << -shift  # rescale(x, shift)
-        if dst.min_raw <= v <= dst.max_raw and name is not None and self.recorder is not None:
-            self.recorder.observe(name, v, dst)
+        if dst.min_raw <= v <= dst.max_raw:
+            if name is not None and self.recorder is not None:
+                self.recorder.observe(name, v, dst)
             return v
         return self._fit(v, dst, mode, name)
 
