@@ -198,6 +198,14 @@ def _unpack_transaction(buf: bytes, pos: int) -> tuple[Transaction, int]:
 
 
 def _pack_acks(acks: tuple[bool, ...]) -> bytes:
+    try:  # bools (every result the models build): a table lookup per eight
+        return bytes([_ACK_BYTE[acks[i : i + BITS_PER_BYTE]]
+                      for i in range(0, len(acks), BITS_PER_BYTE)])
+    except KeyError:  # other truthy values: bit by bit
+        return _pack_acks_general(acks)
+
+
+def _pack_acks_general(acks: tuple[bool, ...]) -> bytes:
     bits = bytearray((len(acks) + BITS_PER_BYTE - 1) // BITS_PER_BYTE)
     for i, a in enumerate(acks):
         if a:
@@ -209,6 +217,14 @@ def _pack_acks(acks: tuple[bool, ...]) -> bytes:
 _ACK_BITS = tuple(
     tuple(bool(b >> i & 1) for i in range(BITS_PER_BYTE)) for b in range(U8_MAX + 1)
 )
+
+
+#: 1..8 ACK bits (LSB first) -> their byte: _pack_acks's table (``_ACK_BITS`` read backwards).
+#: A key equal to a tuple of 0/1 ints hits too and gives the same byte as the general loop.
+_ACK_BYTE = {
+    _ACK_BITS[b][:n]: b & ((1 << n) - 1)
+    for n in range(1, BITS_PER_BYTE + 1) for b in range(U8_MAX + 1)
+}
 
 
 def _unpack_acks(bits: bytes, n: int) -> tuple[bool, ...]:
@@ -227,8 +243,9 @@ def _pack_result(out: list[bytes], res: TransactionResult) -> None:
     if len(res.messages) > len(res.transaction.messages):
         raise FieldRangeError("result.count", "more results than messages")
     out.append(_U8.pack(len(res.messages)))
+    sent = res.transaction.messages
     for i, r in enumerate(res.messages):
-        if r.message != res.transaction.messages[i]:
+        if r.message is not sent[i] and r.message != sent[i]:  # identity first: the common case
             raise FieldRangeError(f"result[{i}].message", f"is not message {i} of the transaction")
         if len(r.acks) != len(r.data):
             raise FieldRangeError(f"result[{i}].acks", "needs one entry per data byte")
@@ -307,12 +324,16 @@ def encode_stretch(stretch: Mapping[tuple[int, int], int]) -> bytes:
     maps give equal bytes whatever their insertion order."""
     _check("stretch.count", len(stretch), U8_MAX)
     out = [_U8.pack(len(stretch))]
+    _pack_stretch_entries(out, stretch)
+    return b"".join(out)
+
+
+def _pack_stretch_entries(out: list[bytes], stretch: Mapping[tuple[int, int], int]) -> None:
     for (msg, byte), cycles in sorted(stretch.items()):
         _check("stretch.message", msg, U8_MAX)
         _check("stretch.byte", byte, U16_MAX)
         _check("stretch.cycles", cycles, U32_MAX)
         out.append(_STRETCH_ENTRY.pack(msg, byte, cycles))
-    return b"".join(out)
 
 
 def _unpack_stretch(buf: bytes, pos: int, count: int) -> tuple[dict[tuple[int, int], int], int]:
@@ -365,7 +386,8 @@ def encode_transfer_reply(
     """Slave process -> master: ``u64 end_cycle, u8 stretch count``, stretch entries, result."""
     _check("end_cycle", end_cycle, U64_MAX)
     _check("stretch.count", len(stretch), U8_MAX)
-    out = [_CYCLE_COUNT.pack(end_cycle, len(stretch)), encode_stretch(stretch)[1:]]
+    out = [_CYCLE_COUNT.pack(end_cycle, len(stretch))]
+    _pack_stretch_entries(out, stretch)
     _pack_result(out, res)
     return b"".join(out)
 
