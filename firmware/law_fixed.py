@@ -91,7 +91,8 @@ class FixedOutput:
         two share a quantity)."""
         # value() of each name, in C: the raws by one attrgetter, each divided by its format's
         # 1 << frac_bits (27 names per tick on the master).
-        return dict(zip(_SI_NAMES, map(truediv, _SI_RAWS(self), self.formats.si_divisors)))
+        return dict(zip(_SI_NAMES, map(truediv, _SI_RAWS(self), self.formats.si_divisors),
+                        strict=True))
 
 
 #: The names si() reports (VARIABLE_GROUP's order, as LawFormats.si_divisors) and their getter.

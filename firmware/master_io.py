@@ -132,7 +132,7 @@ class SlaveLink:
             self.stats.timeouts += 1  # a bus fault is reported with the timeouts
             return Attempt.TIMEOUT
         mcu.spend(PEC_CYCLES_PER_BYTE * check_bytes)
-        if result.first_nack() is not None or not result.ok:
+        if not result.ok:  # a NACK anywhere leaves the result not ok, so one test covers both
             self.stats.nacks += 1
             return Attempt.NACK
         return result
