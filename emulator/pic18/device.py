@@ -89,8 +89,13 @@ class PIC18F452:
         self.encoder = EncoderInput(self.timer0, self.timer1, self.timer3,
                                     notify=self.request_interrupt_check)
         for reg_name in _IRQ_REGS:
-            self.regs.hook(reg_name, write=self._rcon_written if reg_name == "RCON"
-                           else self._irq_reg_written)
+            if reg_name == "RCON":
+                self.regs.hook(reg_name, write=self._rcon_written)
+            else:
+                # Only a bit going 0 -> 1 can make an interrupt pending: a write that only
+                # clears bits (SSPIF in every MSSP ISR, GIEL around the critical sections)
+                # calls no hook at all.
+                self.regs.hook(reg_name, write=self._irq_reg_written, rising=REG_MASK)
         self.firmware = firmware
         self.isr_high_count = 0
         self.isr_low_count = 0
@@ -258,11 +263,11 @@ class PIC18F452:
         self._irq_dirty = True
 
     def _irq_reg_written(self, old: int, new: int) -> None:
-        """A flag, enable or priority bit was written. Only a bit going 0 -> 1 can make an
-        interrupt pending (clearing one never does), so a write that only clears bits (SSPIF
-        in every MSSP ISR, GIEL around a critical section) needs no check at the next step."""
-        if new & ~old:
-            self._irq_dirty = True
+        """A flag, enable or priority bit went 0 -> 1 (the hook's ``rising`` filter): an
+        interrupt may now be pending. Clearing one never makes one pending, so a write that
+        only clears bits (SSPIF in every MSSP ISR, GIEL around a critical section) owes no
+        check at the next step."""
+        self._irq_dirty = True
 
     def _rcon_written(self, old: int, new: int) -> None:
         """RCON.IPEN either way changes which sources are taken (compatibility vs priority)."""

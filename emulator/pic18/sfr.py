@@ -31,7 +31,10 @@ Peripheral side (no hooks fire, no access rules apply)::
 Hooks: ``read() -> int`` replaces the stored value as what firmware sees (SSPBUF, TMR0L, PORTx);
 ``write(old, new)`` runs after the new value is stored (``new`` already merged per access rules;
 the hook may overwrite ``reg.raw``). A register has at most one read hook; write hooks chain in
-the order they were added.
+the order they were added. A write hook may say which writes it cares about
+(``changed=mask``: a bit of the mask changed; ``rising=mask``: a bit of the mask went 0 -> 1);
+it is then not called for the others, which saves a call on writes nobody acts on (clearing
+SSPIF in every MSSP interrupt, for instance).
 
 Peripheral convention: each peripheral class takes ``(regs: SfrFile, sched: Scheduler)`` plus
 keyword options, attaches its hooks in ``__init__`` and has ``reset()``. The PIC18F452 map is
@@ -105,12 +108,23 @@ def port_bits(prefix: str, count: int = REG_WIDTH) -> tuple[Field, ...]:
     return tuple(flag(f"{prefix}{i}", i) for i in range(count))
 
 
+@dataclass(frozen=True, slots=True)
+class _HookEntry:
+    """One write hook and the writes it is called for (``always``, or its masks)."""
+
+    hook: WriteHook
+    always: bool
+    changed: int
+    rising: int
+
+
 class Register:
     """Run-time state of one SFR. ``read``/``write`` are the firmware path; ``raw`` is not."""
 
     __slots__ = (
         "name", "address", "reset_value", "raw", "fields", "read_hook", "write_hook", "bits",
         "_file", "_keep", "_wmask", "_rcmask", "_rmask", "_badmask", "_chk", "_umask", "_ureset",
+        "_hooks", "hook_always", "hook_changed", "hook_rising",
     )
 
     def __init__(self, spec: RegisterSpec, file: SfrFile) -> None:
@@ -119,7 +133,14 @@ class Register:
         self.reset_value = spec.reset & REG_MASK
         self.raw = self.reset_value
         self.read_hook: ReadHook | None = None
+        #: The write hooks as one callable (None: no hook), called when the union filter passes.
         self.write_hook: WriteHook | None = None
+        self._hooks: list[_HookEntry] = []
+        #: Union of the hooks' filters: some hook takes every write, or a write changing a bit
+        #: of ``hook_changed``, or setting a bit of ``hook_rising``.
+        self.hook_always = False
+        self.hook_changed = 0
+        self.hook_rising = 0
         self._file = file
         fields: dict[str, Field] = {}
         access_of: dict[int, Access] = {}
@@ -176,7 +197,8 @@ class Register:
         new = (old & self._keep) | (value & self._wmask) | (old & value & self._rcmask)
         self.raw = new
         h = self.write_hook
-        if h is not None:
+        if h is not None and (self.hook_always or (old ^ new) & self.hook_changed
+                              or new & ~old & self.hook_rising):
             h(old, new)
 
     def _refuse(self, value: int) -> int:
@@ -187,15 +209,28 @@ class Register:
         return value & ~self._badmask
 
     # -- peripheral helpers ---------------------------------------------------------------------
-    def add_write_hook(self, hook: WriteHook) -> None:
-        prev = self.write_hook
-        if prev is None:
-            self.write_hook = hook
-        else:
-            def chained(old: int, new: int, _a: WriteHook = prev, _b: WriteHook = hook) -> None:
-                _a(old, new)
-                _b(old, new)
-            self.write_hook = chained
+    def add_write_hook(self, hook: WriteHook, *, changed: int | None = None,
+                       rising: int | None = None) -> None:
+        """Chain ``hook`` after the others. With ``changed`` and/or ``rising`` it runs only for
+        a write that changes a bit of ``changed`` or sets (0 -> 1) a bit of ``rising``."""
+        always = changed is None and rising is None
+        entry = _HookEntry(hook, always, changed or 0, rising or 0)
+        self._hooks.append(entry)
+        self.hook_always = self.hook_always or always
+        self.hook_changed |= entry.changed
+        self.hook_rising |= entry.rising
+        if len(self._hooks) == 1:
+            self.write_hook = hook  # the register's filter is this hook's filter
+            return
+        entries = tuple(self._hooks)
+
+        def chained(old: int, new: int) -> None:
+            changes, rises = old ^ new, new & ~old
+            for e in entries:
+                if e.always or changes & e.changed or rises & e.rising:
+                    e.hook(old, new)
+
+        self.write_hook = chained
 
     def field(self, name: str) -> Field:
         f = self.fields.get(name)
@@ -264,7 +299,8 @@ def _make_bits_view(register: Register) -> Any:
         new = (old & keep) | (value & wmask) | (old & value & rcmask)
         register.raw = new
         hook = register.write_hook
-        if hook is not None:
+        if hook is not None and (register.hook_always or (old ^ new) & register.hook_changed
+                                 or new & ~old & register.hook_rising):
             hook(old, new)
 
     def __getattr__(_self: object, name: str) -> int:
@@ -355,14 +391,18 @@ class SfrFile:
         return self[name].field(field).mask
 
     def hook(self, name: str, *, read: ReadHook | None = None,
-             write: WriteHook | None = None) -> Register:
+             write: WriteHook | None = None, changed: int | None = None,
+             rising: int | None = None) -> Register:
+        """Attach hooks; ``changed``/``rising`` filter the write hook (``add_write_hook``)."""
         r = self[name]
         if read is not None:
             if r.read_hook is not None:
                 raise ValueError(f"{name}: a read hook is already attached")
             r.read_hook = read
         if write is not None:
-            r.add_write_hook(write)
+            r.add_write_hook(write, changed=changed, rising=rising)
+        elif changed is not None or rising is not None:
+            raise ValueError(f"{name}: changed/rising filter a write hook; none given")
         return r
 
     def reset(self) -> None:

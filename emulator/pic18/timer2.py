@@ -31,7 +31,7 @@ class Timer2:
         regs.hook("TMR2", read=self.count, write=self._write_tmr)
         regs.hook("T2CON", write=self._write_con)
         regs.hook("PR2", write=self._write_pr2)
-        regs.hook("PIR1", write=self._write_pir1)
+        regs.hook("PIR1", write=self._write_pir1, changed=self._if_mask)  # TMR2IF cleared
         self._evt: EventHandle | None = None
         self.reset()
 
