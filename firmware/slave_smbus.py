@@ -84,9 +84,35 @@ class Rx(IntEnum):
     REJECT = 15
 
 
+# The states as module names: reading ``Rx.X`` goes through the enum class's attribute
+# machinery (~60 ns each on Python 3.11) and the handler compares its state several times per
+# byte, so the hot code uses these (the same enum members).
+RX_IDLE = Rx.IDLE
+RX_REGISTER = Rx.REGISTER
+RX_CMD_SEQ = Rx.CMD_SEQ
+RX_CMD_FLAGS = Rx.CMD_FLAGS
+RX_CMD_TQ_LO = Rx.CMD_TQ_LO
+RX_CMD_TQ_HI = Rx.CMD_TQ_HI
+RX_CMD_PEC = Rx.CMD_PEC
+RX_STATUS_PTR = Rx.STATUS_PTR
+RX_TX = Rx.TX
+RX_TX_FILL = Rx.TX_FILL
+RX_GC_OPCODE = Rx.GC_OPCODE
+RX_GC_SEQ = Rx.GC_SEQ
+RX_GC_PEC = Rx.GC_PEC
+RX_DONE_COMMAND = Rx.DONE_COMMAND
+RX_DONE_LATCH = Rx.DONE_LATCH
+RX_REJECT = Rx.REJECT
+#: The register codes the handler compares the first data byte with (same reason).
+REG_COMMAND = Register.COMMAND
+REG_STATUS = Register.STATUS
+
 #: A STOP in these states cuts a frame addressed to this slave short: a bad frame.
-_TRUNCATED = frozenset({Rx.CMD_SEQ, Rx.CMD_FLAGS, Rx.CMD_TQ_LO, Rx.CMD_TQ_HI, Rx.CMD_PEC,
-                        Rx.GC_SEQ, Rx.GC_PEC})
+_TRUNCATED = frozenset({RX_CMD_SEQ, RX_CMD_FLAGS, RX_CMD_TQ_LO, RX_CMD_TQ_HI, RX_CMD_PEC,
+                        RX_GC_SEQ, RX_GC_PEC})
+#: States whose STOP (or a START merged with it) commits a frame; the two transmit states.
+_DONE = (RX_DONE_COMMAND, RX_DONE_LATCH)
+_TRANSMIT = (RX_TX, RX_TX_FILL)
 
 
 class SmbusSlave:
@@ -94,7 +120,7 @@ class SmbusSlave:
 
     def __init__(self, ram: SlaveRam) -> None:
         self.ram = ram
-        self.state = Rx.IDLE
+        self.state = RX_IDLE
         self.crc = 0
         self.rx_seq = 0
         self.rx_flags = 0
@@ -117,7 +143,7 @@ class SmbusSlave:
         spend = mcu.spend
         stat = r.SSPSTAT
         con1 = r.SSPCON1
-        if con1 & SSPOV and self.state != Rx.REJECT:
+        if con1 & SSPOV and self.state != RX_REJECT:
             spend(costs.MOVFF + costs.BIT_TEST_BRANCH)  # stat = SSPSTAT; if (SSPOV)
             self._overflow(mcu, stat)
             return
@@ -135,7 +161,7 @@ class SmbusSlave:
             return
         if stat & R_W:  # if (R_W): the master ACKed, load the next byte
             tests = costs.MOVFF + 3 * costs.BIT_TEST_BRANCH + DISPATCH
-            if self.state in (Rx.TX, Rx.TX_FILL):  # (REJECT: a NACKed read address)
+            if self.state in _TRANSMIT:  # (REJECT: a NACKed read address)
                 self._transmit_next(mcu, tests)
             else:
                 spend(tests)
@@ -154,7 +180,7 @@ class SmbusSlave:
         """Refuse the rest of this transaction (SSPOV = 1 until STOP); count a bad frame."""
         mcu.sfr.SSPCON1bits.SSPOV = 1
         mcu.spend(costs.BIT_SET + STATE_SET)
-        self.state = Rx.REJECT
+        self.state = RX_REJECT
         if flag:
             self.ram.f_pec = 1
             self.frames_bad += 1
@@ -166,43 +192,43 @@ class SmbusSlave:
         if stat & BF:
             _ = r.SSPBUF
         self.ram.f_overflow = 1
-        self.state = Rx.REJECT  # SSPOV stays set: the rest is NACKed; cleared at STOP
+        self.state = RX_REJECT  # SSPOV stays set: the rest is NACKed; cleared at STOP
         mcu.spend(costs.MOVFF + costs.BIT_SET + STATE_SET)
 
     def _write_address(self, mcu: PIC18F452, byte: int) -> None:
-        if self.state in (Rx.DONE_COMMAND, Rx.DONE_LATCH):
+        if self.state in _DONE:
             self._commit(mcu)  # its STOP interrupt was merged with this START: commit late
         self.crc = 0
         self._crc(mcu, byte)
         spend = mcu.spend
         spend(COMPARE_LITERAL + STATE_SET)
-        self.state = Rx.GC_OPCODE if byte == GENERAL_CALL << 1 else Rx.REGISTER
+        self.state = RX_GC_OPCODE if byte == GENERAL_CALL << 1 else RX_REGISTER
 
     def _data(self, mcu: PIC18F452, byte: int, owed: int) -> None:
         """A data byte; ``owed``: the caller's cycles since SSPBUF, charged with these."""
         spend = mcu.spend
         owed += DISPATCH
         s = self.state
-        if s == Rx.REGISTER:
+        if s == RX_REGISTER:
             self._crc(mcu, byte)
             spend(owed + COMPARE_LITERAL)
-            if byte == Register.COMMAND:
+            if byte == REG_COMMAND:
                 spend(STATE_SET)
-                self.state = Rx.CMD_SEQ
+                self.state = RX_CMD_SEQ
                 return
             spend(COMPARE_LITERAL)
-            if byte == Register.STATUS:
+            if byte == REG_STATUS:
                 self._take_snapshot(mcu)
                 spend(STATE_SET)
-                self.state = Rx.STATUS_PTR
+                self.state = RX_STATUS_PTR
                 return
             self._reject(mcu, flag=True)
-        elif s == Rx.CMD_SEQ:
+        elif s == RX_CMD_SEQ:
             self.rx_seq = byte
             self.crc = CRC8_TABLE[self.crc ^ byte]
             spend(owed + CRC_UPDATE + STORE + STATE_SET)
-            self.state = Rx.CMD_FLAGS
-        elif s == Rx.CMD_FLAGS:
+            self.state = RX_CMD_FLAGS
+        elif s == RX_CMD_FLAGS:
             spend(owed + costs.SFR_READ + costs.BIT_TEST_BRANCH + 1)  # MOVF; ANDLW; BNZ
             if byte & CMD_RESERVED:
                 self._reject(mcu, flag=True)
@@ -210,37 +236,37 @@ class SmbusSlave:
             self.rx_flags = byte
             self.crc = CRC8_TABLE[self.crc ^ byte]
             spend(CRC_UPDATE + STORE + STATE_SET)
-            self.state = Rx.CMD_TQ_LO
-        elif s == Rx.CMD_TQ_LO:
+            self.state = RX_CMD_TQ_LO
+        elif s == RX_CMD_TQ_LO:
             self.rx_tq_lo = byte
             self.crc = CRC8_TABLE[self.crc ^ byte]
             spend(owed + CRC_UPDATE + STORE + STATE_SET)
-            self.state = Rx.CMD_TQ_HI
-        elif s == Rx.CMD_TQ_HI:
+            self.state = RX_CMD_TQ_HI
+        elif s == RX_CMD_TQ_HI:
             self.rx_tq_hi = byte
             self.crc = CRC8_TABLE[self.crc ^ byte]
             spend(owed + CRC_UPDATE + STORE + STATE_SET)
-            self.state = Rx.CMD_PEC
-        elif s == Rx.CMD_PEC:
-            self._check_pec(mcu, byte, Rx.DONE_COMMAND, owed)
-        elif s == Rx.GC_OPCODE:
+            self.state = RX_CMD_PEC
+        elif s == RX_CMD_PEC:
+            self._check_pec(mcu, byte, RX_DONE_COMMAND, owed)
+        elif s == RX_GC_OPCODE:
             self.crc = CRC8_TABLE[self.crc ^ byte]
             spend(owed + CRC_UPDATE + COMPARE_LITERAL)
             if byte != LATCH_OPCODE:
                 self._reject(mcu, flag=False)  # another general call: not for us
                 return
             spend(STATE_SET)
-            self.state = Rx.GC_SEQ
-        elif s == Rx.GC_SEQ:
+            self.state = RX_GC_SEQ
+        elif s == RX_GC_SEQ:
             self.rx_seq = byte
             self.crc = CRC8_TABLE[self.crc ^ byte]
             spend(owed + CRC_UPDATE + STORE + STATE_SET)
-            self.state = Rx.GC_PEC
-        elif s == Rx.GC_PEC:
-            self._check_pec(mcu, byte, Rx.DONE_LATCH, owed)
+            self.state = RX_GC_PEC
+        elif s == RX_GC_PEC:
+            self._check_pec(mcu, byte, RX_DONE_LATCH, owed)
         else:
             spend(owed)
-            if s != Rx.REJECT:
+            if s != RX_REJECT:
                 # bytes after a complete frame, after the STATUS pointer, or outside any frame
                 self._reject(mcu, flag=True)
 
@@ -256,9 +282,9 @@ class SmbusSlave:
         spend = mcu.spend
         spend(DISPATCH)
         s = self.state
-        if s in (Rx.DONE_COMMAND, Rx.DONE_LATCH):
+        if s in _DONE:
             self._commit(mcu)
-        elif s == Rx.REJECT:
+        elif s == RX_REJECT:
             mcu.sfr.SSPCON1bits.SSPOV = 0
             spend(costs.BIT_CLEAR)
         elif s in _TRUNCATED:
@@ -266,14 +292,14 @@ class SmbusSlave:
             self.frames_bad += 1
             spend(costs.BIT_SET)
         spend(STATE_SET)
-        self.state = Rx.IDLE
+        self.state = RX_IDLE
 
     def _commit(self, mcu: PIC18F452) -> None:
         """A good frame's STOP: store the COMMAND as pending, or apply it on a LATCH."""
         ram = self.ram
         spend = mcu.spend
         self.frames_ok += 1
-        if self.state == Rx.DONE_COMMAND:
+        if self.state == RX_DONE_COMMAND:
             ram.pend_seq = self.rx_seq
             ram.pend_flags = self.rx_flags
             ram.pend_torque = _int16(self.rx_tq_lo | self.rx_tq_hi << BYTE_BITS)
@@ -292,7 +318,7 @@ class SmbusSlave:
                     spend(3 * costs.BIT_CLEAR)
                 ram.latched = 1
                 spend(costs.BIT_SET)
-        self.state = Rx.IDLE
+        self.state = RX_IDLE
 
     # -- transmit ----------------------------------------------------------------------------
     def _take_snapshot(self, mcu: PIC18F452) -> None:
@@ -319,12 +345,12 @@ class SmbusSlave:
     def _read_address(self, mcu: PIC18F452, byte: int, owed: int) -> None:
         spend = mcu.spend
         owed += COMPARE_LITERAL
-        if self.state != Rx.STATUS_PTR:  # a read without the STATUS pointer: bad frame
+        if self.state != RX_STATUS_PTR:  # a read without the STATUS pointer: bad frame
             self._release(mcu, FILL_BYTE, owed)
             self.ram.f_pec = 1
             self.frames_bad += 1
             spend(costs.BIT_SET + STATE_SET)
-            self.state = Rx.TX_FILL
+            self.state = RX_TX_FILL
             return
         first = self.snapshot[0]
         self._release(mcu, first, owed)
@@ -332,11 +358,11 @@ class SmbusSlave:
         self._crc(mcu, byte)  # after CKP: the PEC update does not stretch SCL
         self._crc(mcu, first)
         spend(STATE_SET)
-        self.state = Rx.TX
+        self.state = RX_TX
 
     def _transmit_next(self, mcu: PIC18F452, owed: int) -> None:
         """The master ACKed: load the next byte. ``owed``: the caller's cycles since SSPSTAT."""
-        if self.state != Rx.TX:
+        if self.state != RX_TX:
             self._release(mcu, FILL_BYTE, owed)
             return
         i = self.tx_index

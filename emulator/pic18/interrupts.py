@@ -76,8 +76,16 @@ class InterruptController:
         core = ic & (ic >> _INTCON_ENABLE_SHIFT) & _INTCON_FLAGS
         ic3 = self._intcon3.raw
         ext = ic3 & (ic3 >> _INTCON3_ENABLE_SHIFT) & _INTCON3_FLAGS
-        if not (core or p1 or p2 or ext):
-            return NONE  # the common case: no flag is both set and enabled
+        if not (core or ext):
+            if not (p1 or p2):
+                return NONE  # the common case: no flag is both set and enabled
+            # Peripheral sources only (every MSSP byte): the general rules below with no core
+            # source, so no INTCON2/INTCON3 priority bits to combine.
+            if not self._rcon.raw & IPEN_MASK:
+                return HIGH if ic & PEIE_MASK else NONE
+            if p1 & self._ipr1.raw or p2 & self._ipr2.raw:
+                return HIGH
+            return LOW if ic & PEIE_MASK else NONE
         # _sources(), inlined: this runs once per interrupt taken
         ip2 = self._intcon2.raw
         prio3 = ic3 >> _INTCON3_PRIO_SHIFT

@@ -403,16 +403,10 @@ class MSSP:
 
     def _receive(self, byte: int, cycle: int, status: int) -> bool:
         """Load a received byte if BF = 0 and SSPOV = 0 as of ``cycle``; SSPIF either way."""
-        cpu = self.cpu  # _advance(cycle), inlined (every byte)
-        now = self.sched.now
-        if cpu is not None:
-            cpu.run_until(cycle if cycle > now else now)
-        elif cycle > now:
-            self.sched.run_until(cycle)
+        self._advance(cycle)
         stat = self._stat
-        # _bf_at and _sspov_at, inlined (every byte)
-        bf = bool(stat.raw & BF) or self._bf_cleared_at > cycle
-        ack = not bf and not (self._con1.raw & SSPOV or self._sspov_cleared_at > cycle)
+        bf = self._bf_at(cycle)
+        ack = not bf and not self._sspov_at(cycle)
         stat.raw = (stat.raw & ~(D_A | R_W) | status) & BYTE_MASK
         if ack:
             self._buf.raw = byte
@@ -430,6 +424,33 @@ class MSSP:
         return _ACK if ack else _NACK
 
     def i2c_write(self, byte: int, cycle: int) -> TargetReply:
+        """A data byte: :meth:`_receive` then :meth:`_interrupt` with both inlined (every
+        written byte; ``tests/emulator/test_perf_slave_mssp.py`` checks it against them)."""
+        cpu = self.cpu
+        if cpu is None:
+            return self._write_general(byte, cycle)
+        sched = self.sched
+        now = sched.now
+        cpu.run_until(cycle if cycle > now else now)
+        stat = self._stat
+        bf = bool(stat.raw & BF) or self._bf_cleared_at > cycle
+        con1 = self._con1
+        ack = not bf and not (con1.raw & SSPOV or self._sspov_cleared_at > cycle)
+        stat.raw = (stat.raw & ~(D_A | R_W) | D_A) & BYTE_MASK
+        if ack:
+            self._buf.raw = byte
+            stat.raw |= BF
+            if self._con2.raw & SEN:
+                return TargetReply(True, self._hold_until_ckp(cycle))
+        elif bf:
+            con1.raw |= SSPOV
+        self._pir1.raw |= self._sspif
+        now = sched.now
+        cpu.run_until(cycle if cycle > now else now)
+        return _ACK if ack else _NACK
+
+    def _write_general(self, byte: int, cycle: int) -> TargetReply:
+        """:meth:`i2c_write` by its parts (also the path without a CPU)."""
         ack = self._receive(byte, cycle, D_A)
         if ack and self._con2.raw & SEN:
             return TargetReply(True, self._hold_until_ckp(cycle))
