@@ -48,6 +48,9 @@ _ENTRY_HIGH = costs.INTERRUPT_LATENCY + costs.CONTEXT_SAVE_HIGH
 _ENTRY_LOW = costs.INTERRUPT_LATENCY + costs.CONTEXT_SAVE_LOW
 _LEAVE_HIGH = costs.CONTEXT_RESTORE_HIGH + costs.RETFIE
 _LEAVE_LOW = costs.CONTEXT_RESTORE_LOW + costs.RETFIE
+#: INTCON with GIEH / GIEL cleared (the vector's entry action).
+_CLEAR_GIEH = ~GIE_MASK & REG_MASK
+_CLEAR_GIEL = ~PEIE_MASK & REG_MASK
 _IRQ_REGS = ("INTCON", "INTCON2", "INTCON3", "RCON", "PIR1", "PIR2", "PIE1", "PIE2", "IPR1",
              "IPR2")
 
@@ -300,20 +303,23 @@ class PIC18F452:
     def _vector(self, level: int) -> None:
         """Take one vector: entry (latency, context save), the ISR, context restore, RETFIE."""
         intcon = self._intcon
-        gie = GIE_MASK if level == HIGH else PEIE_MASK
-        intcon.raw &= ~gie & REG_MASK  # InterruptController.enter, inlined (once per ISR)
         fw = self.firmware
-        idle = self._depth == 0 and not self._in_main
+        depth = self._depth
+        idle = depth == 0 and not self._in_main
         if level == HIGH:
+            gie = GIE_MASK
+            intcon.raw &= _CLEAR_GIEH  # InterruptController.enter, inlined (once per ISR)
             self.isr_high_count += 1
             entry, leave = _ENTRY_HIGH, _LEAVE_HIGH
             isr = None if fw is None else fw.isr_high
         else:
+            gie = PEIE_MASK
+            intcon.raw &= _CLEAR_GIEL
             self.isr_low_count += 1
             entry, leave = _ENTRY_LOW, _LEAVE_LOW
             isr = None if fw is None else fw.isr_low
         s = self.sched
-        self._depth += 1
+        self._depth = depth + 1
         try:
             # spend(entry) and spend(leave), their hot path inlined (same effect, two calls less)
             end = s.now + entry

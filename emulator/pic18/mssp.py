@@ -369,6 +369,11 @@ class MSSP:
         self._con1.raw &= ~CKP & BYTE_MASK
         self._ckp_set_at = NEVER_BEFORE
         self._interrupt(cycle)
+        return self._wait_ckp(cycle)
+
+    def _wait_ckp(self, cycle: int) -> int:
+        """The ISR for the byte at ``cycle`` has run: if CKP is still 0 the main loop has to
+        set it, so advance in small steps until it does; return the stretch."""
         while not self._con1.raw & CKP:
             if self.cpu is None or self.sched.now - cycle >= self.max_stretch:
                 raise BusTimeoutError(
@@ -468,13 +473,38 @@ class MSSP:
         return self._buf.raw
 
     def i2c_master_ack(self, ack: bool, cycle: int) -> int:
-        cpu = self.cpu  # _advance(cycle), inlined (every byte)
-        now = self.sched.now
-        if cpu is not None:
-            cpu.run_until(cycle if cycle > now else now)
-        elif cycle > now:
-            self.sched.run_until(cycle)
+        """:meth:`_master_ack_general` with ``_advance``, ``_interrupt`` and the first pass of
+        ``_hold_until_ckp`` inlined (every byte the slave transmits;
+        ``tests/emulator/test_perf_slave_mssp.py`` checks it against the general path)."""
+        cpu = self.cpu
+        if cpu is None:
+            return self._master_ack_general(ack, cycle)
+        sched = self.sched
+        now = sched.now
+        cpu.run_until(cycle if cycle > now else now)
+        stat = self._stat
         if not ack:  # master NACK ends the read: slave logic resets (AN734 state 5)
+            stat.raw = (stat.raw | D_A) & ~R_W & BYTE_MASK
+            self._pir1.raw |= self._sspif
+            now = sched.now
+            cpu.run_until(cycle if cycle > now else now)
+            return 0
+        stat.raw |= D_A | R_W
+        con1 = self._con1
+        con1.raw &= ~CKP & BYTE_MASK
+        self._ckp_set_at = NEVER_BEFORE
+        self._pir1.raw |= self._sspif
+        now = sched.now
+        cpu.run_until(cycle if cycle > now else now)
+        if not con1.raw & CKP:
+            return self._wait_ckp(cycle)
+        held = self._ckp_set_at - cycle
+        return held if held > 0 else 0
+
+    def _master_ack_general(self, ack: bool, cycle: int) -> int:
+        """:meth:`i2c_master_ack` by its parts (also the path without a CPU)."""
+        self._advance(cycle)
+        if not ack:
             self._stat.raw = (self._stat.raw | D_A) & ~R_W & BYTE_MASK
             self._interrupt(cycle)
             return 0

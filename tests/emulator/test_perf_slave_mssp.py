@@ -53,7 +53,8 @@ def _session() -> list[object]:
     return seen
 
 
-@pytest.mark.parametrize("hook,general", [("i2c_write", "_write_general")])
+@pytest.mark.parametrize("hook,general", [("i2c_write", "_write_general"),
+                                          ("i2c_master_ack", "_master_ack_general")])
 def test_mssp_fast_hook_matches_general_path(monkeypatch: pytest.MonkeyPatch, hook: str,
                                              general: str) -> None:
     fast = _session()
