@@ -64,6 +64,18 @@ def run_transaction(
     START/Sr condition is complete, byte hooks at the end of the byte's ACK bit, ``i2c_read`` when
     the byte starts to be clocked out, ``i2c_stop`` when STOP is complete.
     """
+    if len(targets) == 1:  # every transaction of a rig slave node: see _run_one
+        return _run_one(txn, start_cycle, targets[0], timing_cycles)
+    return _run_general(txn, start_cycle, targets, timing_cycles)
+
+
+def _run_general(
+    txn: Transaction,
+    start_cycle: int,
+    targets: Sequence[I2CTarget],
+    timing_cycles: CycleTiming,
+) -> tuple[TransactionResult, dict[tuple[int, int], int], int]:
+    """:func:`run_transaction` for any number of targets (wired-AND of their answers)."""
     t = timing_cycles
     cycle = start_cycle
     stretch: dict[tuple[int, int], int] = {}
@@ -94,6 +106,44 @@ def run_transaction(
     return TransactionResult(txn, tuple(results)), stretch, cycle
 
 
+def _run_one(
+    txn: Transaction, start_cycle: int, target: I2CTarget, t: CycleTiming
+) -> tuple[TransactionResult, dict[tuple[int, int], int], int]:
+    """:func:`_run_general` for a single target: the same hook calls in the same order and the
+    same result, without the per-message lists of responders, replies and holds (a slave node
+    runs every transaction against its own MSSP only; ``tests/emulator/test_perf_slave_bus.py``
+    compares the two)."""
+    cycle = start_cycle
+    stretch: dict[tuple[int, int], int] = {}
+    results: list[MessageResult] = []
+    for i, msg in enumerate(txn.messages):
+        cycle += t.start if i == 0 else t.restart
+        target.i2c_start(cycle, repeated=i > 0)
+        responds = target.responds_to(msg.addr)
+        cycle += t.byte
+        ack = False
+        if responds:
+            reply = target.i2c_address(msg.address_byte, cycle)
+            hold = reply.stretch
+            if hold:
+                cycle = _hold_one(stretch, (i, 0), cycle, hold)
+            ack = reply.ack
+        if not ack:
+            results.append(MessageResult(msg, False))
+            break
+        if msg.is_read:
+            data, acks, cycle = _read_one(i, msg, target, cycle, t, stretch)
+            results.append(MessageResult(msg, True, data, acks))
+            continue
+        data_w, acks_w, cycle = _write_one(i, msg, target, cycle, t, stretch)
+        results.append(MessageResult(msg, True, data_w, acks_w))
+        if not all(acks_w):
+            break
+    cycle += t.stop
+    target.i2c_stop(cycle)
+    return TransactionResult(txn, tuple(results)), stretch, cycle
+
+
 def _hold(
     stretch: dict[tuple[int, int], int], key: tuple[int, int], cycle: int, holds: Sequence[int]
 ) -> int:
@@ -104,6 +154,15 @@ def _hold(
     if longest:
         stretch[key] = longest
     return cycle + longest
+
+
+def _hold_one(stretch: dict[tuple[int, int], int], key: tuple[int, int], cycle: int,
+              hold: int) -> int:
+    """:func:`_hold` of one non-zero hold (no sequence to take the maximum of)."""
+    if hold < 0:
+        raise ValueError(f"stretch: a target returned a negative stretch {hold}")
+    stretch[key] = hold
+    return cycle + hold
 
 
 def _write_phase(
@@ -151,7 +210,7 @@ def _write_one(
         acks.append(reply.ack)
         hold = reply.stretch
         if hold:
-            cycle = _hold(stretch, (i, n), cycle, (hold,))
+            cycle = _hold_one(stretch, (i, n), cycle, hold)
         if not reply.ack:
             break
     return bytes(data[:n]), tuple(acks), cycle
@@ -202,7 +261,10 @@ def _read_one(
         cycle += step
         hold = master_ack(j < length, cycle)
         if hold:
-            cycle = _hold(stretch, (i, j), cycle, (hold,))
+            if hold < 0:
+                raise ValueError(f"stretch: a target returned a negative stretch {hold}")
+            stretch[(i, j)] = hold  # _hold_one, inlined (every transmitted byte)
+            cycle += hold
     return bytes(got), tuple(j < length for j in range(1, length + 1)), cycle
 
 
