@@ -401,6 +401,22 @@ class MSSP:
         con1 = self._con1.raw  # is_slave and mode, inlined (every START and STOP)
         if not (con1 & SSPEN and con1 & SSPM_MASK in SLAVE_MODES):
             return
+        cpu = self.cpu
+        if cpu is None:
+            self._condition_general(cycle, set_bit, clear_bit, con1)
+            return
+        # _advance and _interrupt, inlined (``tests/emulator/test_perf_slave_mssp.py``)
+        sched = self.sched
+        now = sched.now
+        cpu.run_until(cycle if cycle > now else now)
+        self._stat.raw = (self._stat.raw | set_bit) & ~clear_bit & BYTE_MASK
+        if con1 & SSPM_MASK == SSPM_SLAVE7_SP:
+            self._pir1.raw |= self._sspif
+            now = sched.now
+            cpu.run_until(cycle if cycle > now else now)
+
+    def _condition_general(self, cycle: int, set_bit: int, clear_bit: int, con1: int) -> None:
+        """:meth:`_condition` by its parts, once the module is known to be a slave."""
         self._advance(cycle)
         self._stat.raw = (self._stat.raw | set_bit) & ~clear_bit & BYTE_MASK
         if con1 & SSPM_MASK == SSPM_SLAVE7_SP:

@@ -11,7 +11,7 @@ from dataclasses import asdict
 
 import pytest
 
-from emulator.pic18.mssp import MSSP
+from emulator.pic18.mssp import MSSP, SLAVE_MODES, SSPEN, SSPM_MASK
 from protocol import frames as F
 from protocol.pec import Pec
 from protocol.transaction import I2CMessage, Transaction, i2c_rdwr
@@ -60,3 +60,16 @@ def test_mssp_fast_hook_matches_general_path(monkeypatch: pytest.MonkeyPatch, ho
     fast = _session()
     monkeypatch.setattr(MSSP, hook, getattr(MSSP, general))
     assert _session() == fast
+
+
+def test_mssp_fast_condition_matches_general_path(monkeypatch: pytest.MonkeyPatch) -> None:
+    fast = _session()
+
+    def general(self: MSSP, cycle: int, set_bit: int, clear_bit: int) -> None:
+        con1 = self._con1.raw
+        if con1 & SSPEN and con1 & SSPM_MASK in SLAVE_MODES:
+            self._condition_general(cycle, set_bit, clear_bit, con1)
+
+    monkeypatch.setattr(MSSP, "_condition", general)
+    assert _session() == fast
+
