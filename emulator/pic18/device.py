@@ -216,7 +216,10 @@ class PIC18F452:
 
     def run_until(self, cycle: int) -> None:
         """Advance to ``cycle``: run due main passes and ISRs; idle time jumps event to event.
-        A busy main pass or ISR may leave the clock past ``cycle``."""
+        A busy main pass or ISR may leave the clock past ``cycle``.
+
+        Called for every bus event of a slave (several per I2C byte), so ``_service`` and the
+        main passes are inlined here; ``_check`` and ``_service`` remain the general form."""
         if not self._started:
             self.start()
         s = self.sched
@@ -224,9 +227,16 @@ class PIC18F452:
             self.spend(max(0, cycle - s.now))
             return
         self._irq_dirty = False
-        level = self._pending()
+        pending = self._pending
+        level = pending()
         if level:
-            self._service(level)
+            storm = 0
+            while level:  # _service(level), inlined
+                storm += 1
+                if storm > MAX_BACK_TO_BACK_ISRS:
+                    self._storm()
+                self._vector(level)
+                level = pending()
         elif not self._main_due and s.next_cycle > cycle:
             # Hot path (every bus event of a slave): nothing pending, due or to run.
             if s.now < cycle:
@@ -234,31 +244,28 @@ class PIC18F452:
             return
         while True:
             if self._main_due and s.now <= cycle:
-                self._run_main(cycle)
+                # The main passes (while (1) comes round again after an ISR in the pass).
+                self._main_due = False
+                fw = self.firmware
+                if fw is not None:
+                    while True:
+                        self._in_main = True
+                        self._isr_in_pass = False
+                        try:
+                            fw.main_loop(self)
+                        finally:
+                            self._in_main = False
+                        if not self._isr_in_pass:
+                            break
+                        if s.now >= cycle:
+                            self._main_due = True
+                            break
             if s.next_cycle > cycle:
                 break
             s.fire_next()
             self._check()
         if s.now < cycle:
             s.now = cycle
-
-    def _run_main(self, limit: int) -> None:
-        self._main_due = False
-        fw = self.firmware
-        if fw is None:
-            return
-        while True:
-            self._in_main = True
-            self._isr_in_pass = False
-            try:
-                fw.main_loop(self)
-            finally:
-                self._in_main = False
-            if not self._isr_in_pass:
-                return
-            if self.sched.now >= limit:
-                self._main_due = True
-                return
 
     # -- interrupts -----------------------------------------------------------------------------
     def request_interrupt_check(self) -> None:
@@ -295,17 +302,19 @@ class PIC18F452:
         while level:
             storm += 1
             if storm > MAX_BACK_TO_BACK_ISRS:
-                raise RigError(f"{self.name}: interrupt storm at cycle {self.sched.now} "
-                               "(an ISR does not clear its flag)")
+                self._storm()
             self._vector(level)
             level = pending()
+
+    def _storm(self) -> None:
+        raise RigError(f"{self.name}: interrupt storm at cycle {self.sched.now} "
+                       "(an ISR does not clear its flag)")
 
     def _vector(self, level: int) -> None:
         """Take one vector: entry (latency, context save), the ISR, context restore, RETFIE."""
         intcon = self._intcon
         fw = self.firmware
-        depth = self._depth
-        idle = depth == 0 and not self._in_main
+        idle = not (self._depth or self._in_main)
         if level == HIGH:
             gie = GIE_MASK
             intcon.raw &= _CLEAR_GIEH  # InterruptController.enter, inlined (once per ISR)
@@ -319,7 +328,7 @@ class PIC18F452:
             entry, leave = _ENTRY_LOW, _LEAVE_LOW
             isr = None if fw is None else fw.isr_low
         s = self.sched
-        self._depth = depth + 1
+        self._depth += 1
         try:
             # spend(entry) and spend(leave), their hot path inlined (same effect, two calls less)
             end = s.now + entry

@@ -261,13 +261,16 @@ def _with_bit_aliases(fields: Iterable[Field]) -> list[Field]:
 
 def _make_bits_view(register: Register) -> Any:
     """A tiny class whose properties are this register's fields (``PIR1bits.SSPIF``)."""
-    #: name -> (position, field mask, mask of the other bits), for the setter.
-    layout: dict[str, tuple[int, int, int]] = {}
+    #: name -> (position, field mask, mask of the other bits, that mask & the readable bits),
+    #: for the setter.
+    layout: dict[str, tuple[int, int, int, int]] = {}
     ns: dict[str, Any] = {"__slots__": ()}
     write = register.write
     rmask = register._rmask
     chk, umask, ureset = register._chk, register._umask, register._ureset
     keep, wmask, rcmask = register._keep, register._wmask, register._rcmask
+    #: Every bit plain read/write (INTCON, PIR1, SSPCON1...): the merged value is the value.
+    plain = keep == 0 and rcmask == 0 and wmask == REG_MASK
     for f in register.fields.values():
         pos, fmask, mask = f.pos, (1 << f.width) - 1, f.mask
 
@@ -278,7 +281,8 @@ def _make_bits_view(register: Register) -> Any:
             return ((register.raw & rmask if h is None else h()) >> _p) & _m
 
         ns[f.name] = property(getter)
-        layout[f.name] = (pos, fmask, REG_MASK & ~mask)
+        others = REG_MASK & ~mask
+        layout[f.name] = (pos, fmask, others, others & rmask)
 
     def __setattr__(_self: object, name: str, v: int) -> None:
         # One call per bit write (BSF/BCF): read-modify-write through the register's hooks.
@@ -286,17 +290,21 @@ def _make_bits_view(register: Register) -> Any:
         if f is None:
             register._file.violation(f"{register.name}: no bit field {name!r}")
             return
-        p, m, k = f
+        p, m, k, rk = f
         if not 0 <= v <= m:
             raise ValueError(f"{register.name}.{name}: {v!r} does not fit the field")
         h = register.read_hook
-        value = ((register.raw & rmask if h is None else h()) & k) | (v << p)
+        if h is None:
+            old = register.raw
+            value = (old & rk) | (v << p)
+        else:
+            value = (h() & k) | (v << p)
+            old = register.raw  # after the hook, which may change it
         if value & chk or (value & umask) != ureset:
             write(value)  # refused or unmodelled bits: the full path reports them
             return
         # Register.write's common case, inlined (one call less per BSF/BCF)
-        old = register.raw
-        new = (old & keep) | (value & wmask) | (old & value & rcmask)
+        new = value if plain else (old & keep) | (value & wmask) | (old & value & rcmask)
         register.raw = new
         hook = register.write_hook
         if hook is not None and (register.hook_always or (old ^ new) & register.hook_changed
