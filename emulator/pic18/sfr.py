@@ -124,7 +124,7 @@ class Register:
     __slots__ = (
         "name", "address", "reset_value", "raw", "fields", "read_hook", "write_hook", "bits",
         "_file", "_keep", "_wmask", "_rcmask", "_rmask", "_badmask", "_chk", "_umask", "_ureset",
-        "_hooks", "hook_always", "hook_changed", "hook_rising",
+        "_hooks", "hook_always", "hook_changed", "hook_rising", "_plain",
     )
 
     def __init__(self, spec: RegisterSpec, file: SfrFile) -> None:
@@ -169,6 +169,8 @@ class Register:
             raise ValueError(f"{spec.name}: reset value sets unimplemented bits")
         self._umask = umask
         self._ureset = self.reset_value & umask
+        #: Every bit plain read/write: a (checked) written value is stored as it is.
+        self._plain = self._keep == 0 and self._rcmask == 0 and self._wmask == REG_MASK
         self.bits: Any = _make_bits_view(self)
 
     # -- firmware path --------------------------------------------------------------------------
@@ -194,7 +196,8 @@ class Register:
             self._file.violation(f"{self.name}: field(s) {', '.join(names)} not modelled "
                                  "(only the reset value is supported)")
         old = self.raw
-        new = (old & self._keep) | (value & self._wmask) | (old & value & self._rcmask)
+        new = value if self._plain else \
+            (old & self._keep) | (value & self._wmask) | (old & value & self._rcmask)
         self.raw = new
         h = self.write_hook
         if h is not None and (self.hook_always or (old ^ new) & self.hook_changed
@@ -269,8 +272,7 @@ def _make_bits_view(register: Register) -> Any:
     rmask = register._rmask
     chk, umask, ureset = register._chk, register._umask, register._ureset
     keep, wmask, rcmask = register._keep, register._wmask, register._rcmask
-    #: Every bit plain read/write (INTCON, PIR1, SSPCON1...): the merged value is the value.
-    plain = keep == 0 and rcmask == 0 and wmask == REG_MASK
+    plain = register._plain  # (INTCON, PIR1, SSPCON1...): the merged value is the value
     for f in register.fields.values():
         pos, fmask, mask = f.pos, (1 << f.width) - 1, f.mask
 

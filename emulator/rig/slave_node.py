@@ -10,6 +10,7 @@ The actuator value is read from the board's pins and SFRs (signed PWM duty) or, 
 from __future__ import annotations
 
 from collections.abc import Mapping
+from functools import partial
 
 from emulator.bus.base import CycleTiming
 from emulator.bus.virtual import run_transaction
@@ -50,9 +51,10 @@ class SlaveNode:
         self.mcu = PIC18F452(self.fw, fosc_hz=cfg.mcu.fosc_hz, name=f"slave_{role}")  # type: ignore[arg-type]
         self.timing = CycleTiming.from_bus_timing(BusTiming(cfg.bus.hz), cfg.mcu.fosc_hz)
         self.ideal = (cfg.run.actuator or "dcmotor") == "ideal"
-        self._read = (lambda: applied_torque(self.fw)) if self.ideal else (
-            lambda: board_duty(self.mcu)
-        )
+        # partial, not a lambda: one Python frame less on every actuator read (after every
+        # event and transaction)
+        self._read = partial(applied_torque, self.fw) if self.ideal else partial(
+            board_duty, self.mcu)
         self.schedule: list[tuple[int, float]] = []
         self.last = 0.0
         self.busy_mark = 0
@@ -61,7 +63,7 @@ class SlaveNode:
     def _note(self) -> None:
         value = float(self._read())
         if value != self.last:
-            self.schedule.append((self.mcu.now, value))
+            self.schedule.append((self.mcu.sched.now, value))
             self.last = value
 
     def _run_to(self, cycle: int) -> None:
@@ -69,7 +71,8 @@ class SlaveNode:
         mcu = self.mcu
         sched = mcu.sched
         while sched.next_cycle <= cycle:
-            mcu.run_until(max(sched.next_cycle, mcu.now))
+            nxt, now = sched.next_cycle, sched.now
+            mcu.run_until(nxt if nxt > now else now)
             self._note()
         mcu.run_until(cycle)
         self._note()
