@@ -46,7 +46,7 @@ def _session() -> list[object]:
     send(i2c_rdwr(W(L_ADDR, bytes([F.Register.STATUS])), R(L_ADDR, 13)))  # reads past the PEC
     send(Transaction((W(R_ADDR, _with_pec(R_ADDR, body) + b"\x55"),)))   # bytes after the PEC
     send(F.status_request(L_ADDR))
-    for mcu, fw in zip(rig.mcus, rig.fws):
+    for mcu, fw in zip(rig.mcus, rig.fws, strict=True):
         sm = fw.smbus
         seen.append((mcu.now, mcu.busy_cycles, mcu.isr_high_count, mcu.isr_low_count,
                      asdict(fw.ram), int(sm.state), sm.crc, sm.frames_ok, sm.frames_bad))
