@@ -307,6 +307,7 @@ class PIC18F452:
             level = pending()
 
     def _storm(self) -> None:
+        """An ISR keeps its own source pending: a firmware bug, reported as one."""
         raise RigError(f"{self.name}: interrupt storm at cycle {self.sched.now} "
                        "(an ISR does not clear its flag)")
 
