@@ -48,6 +48,9 @@ _ENTRY_HIGH = costs.INTERRUPT_LATENCY + costs.CONTEXT_SAVE_HIGH
 _ENTRY_LOW = costs.INTERRUPT_LATENCY + costs.CONTEXT_SAVE_LOW
 _LEAVE_HIGH = costs.CONTEXT_RESTORE_HIGH + costs.RETFIE
 _LEAVE_LOW = costs.CONTEXT_RESTORE_LOW + costs.RETFIE
+#: INTCON with GIEH / GIEL cleared (the vector's entry action).
+_CLEAR_GIEH = ~GIE_MASK & REG_MASK
+_CLEAR_GIEL = ~PEIE_MASK & REG_MASK
 _IRQ_REGS = ("INTCON", "INTCON2", "INTCON3", "RCON", "PIR1", "PIR2", "PIE1", "PIE2", "IPR1",
              "IPR2")
 
@@ -89,8 +92,13 @@ class PIC18F452:
         self.encoder = EncoderInput(self.timer0, self.timer1, self.timer3,
                                     notify=self.request_interrupt_check)
         for reg_name in _IRQ_REGS:
-            self.regs.hook(reg_name, write=self._rcon_written if reg_name == "RCON"
-                           else self._irq_reg_written)
+            if reg_name == "RCON":
+                self.regs.hook(reg_name, write=self._rcon_written)
+            else:
+                # Only a bit going 0 -> 1 can make an interrupt pending: a write that only
+                # clears bits (SSPIF in every MSSP ISR, GIEL around the critical sections)
+                # calls no hook at all.
+                self.regs.hook(reg_name, write=self._irq_reg_written, rising=REG_MASK)
         self.firmware = firmware
         self.isr_high_count = 0
         self.isr_low_count = 0
@@ -208,7 +216,10 @@ class PIC18F452:
 
     def run_until(self, cycle: int) -> None:
         """Advance to ``cycle``: run due main passes and ISRs; idle time jumps event to event.
-        A busy main pass or ISR may leave the clock past ``cycle``."""
+        A busy main pass or ISR may leave the clock past ``cycle``.
+
+        Called for every bus event of a slave (several per I2C byte), so ``_service`` and the
+        main passes are inlined here; ``_check`` and ``_service`` remain the general form."""
         if not self._started:
             self.start()
         s = self.sched
@@ -216,9 +227,16 @@ class PIC18F452:
             self.spend(max(0, cycle - s.now))
             return
         self._irq_dirty = False
-        level = self._pending()
+        pending = self._pending
+        level = pending()
         if level:
-            self._service(level)
+            storm = 0
+            while level:  # _service(level), inlined
+                storm += 1
+                if storm > MAX_BACK_TO_BACK_ISRS:
+                    self._storm()
+                self._vector(level)
+                level = pending()
         elif not self._main_due and s.next_cycle > cycle:
             # Hot path (every bus event of a slave): nothing pending, due or to run.
             if s.now < cycle:
@@ -226,7 +244,22 @@ class PIC18F452:
             return
         while True:
             if self._main_due and s.now <= cycle:
-                self._run_main(cycle)
+                # The main passes (while (1) comes round again after an ISR in the pass).
+                self._main_due = False
+                fw = self.firmware
+                if fw is not None:
+                    while True:
+                        self._in_main = True
+                        self._isr_in_pass = False
+                        try:
+                            fw.main_loop(self)
+                        finally:
+                            self._in_main = False
+                        if not self._isr_in_pass:
+                            break
+                        if s.now >= cycle:
+                            self._main_due = True
+                            break
             if s.next_cycle > cycle:
                 break
             s.fire_next()
@@ -234,35 +267,17 @@ class PIC18F452:
         if s.now < cycle:
             s.now = cycle
 
-    def _run_main(self, limit: int) -> None:
-        self._main_due = False
-        fw = self.firmware
-        if fw is None:
-            return
-        while True:
-            self._in_main = True
-            self._isr_in_pass = False
-            try:
-                fw.main_loop(self)
-            finally:
-                self._in_main = False
-            if not self._isr_in_pass:
-                return
-            if self.sched.now >= limit:
-                self._main_due = True
-                return
-
     # -- interrupts -----------------------------------------------------------------------------
     def request_interrupt_check(self) -> None:
         """A flag changed outside a scheduler event; service it at the next time step."""
         self._irq_dirty = True
 
     def _irq_reg_written(self, old: int, new: int) -> None:
-        """A flag, enable or priority bit was written. Only a bit going 0 -> 1 can make an
-        interrupt pending (clearing one never does), so a write that only clears bits (SSPIF
-        in every MSSP ISR, GIEL around a critical section) needs no check at the next step."""
-        if new & ~old:
-            self._irq_dirty = True
+        """A flag, enable or priority bit went 0 -> 1 (the hook's ``rising`` filter): an
+        interrupt may now be pending. Clearing one never makes one pending, so a write that
+        only clears bits (SSPIF in every MSSP ISR, GIEL around a critical section) owes no
+        check at the next step."""
+        self._irq_dirty = True
 
     def _rcon_written(self, old: int, new: int) -> None:
         """RCON.IPEN either way changes which sources are taken (compatibility vs priority)."""
@@ -287,23 +302,29 @@ class PIC18F452:
         while level:
             storm += 1
             if storm > MAX_BACK_TO_BACK_ISRS:
-                raise RigError(f"{self.name}: interrupt storm at cycle {self.sched.now} "
-                               "(an ISR does not clear its flag)")
+                self._storm()
             self._vector(level)
             level = pending()
+
+    def _storm(self) -> None:
+        """An ISR keeps its own source pending: a firmware bug, reported as one."""
+        raise RigError(f"{self.name}: interrupt storm at cycle {self.sched.now} "
+                       "(an ISR does not clear its flag)")
 
     def _vector(self, level: int) -> None:
         """Take one vector: entry (latency, context save), the ISR, context restore, RETFIE."""
         intcon = self._intcon
-        gie = GIE_MASK if level == HIGH else PEIE_MASK
-        intcon.raw &= ~gie & REG_MASK  # InterruptController.enter, inlined (once per ISR)
         fw = self.firmware
-        idle = self._depth == 0 and not self._in_main
+        idle = not (self._depth or self._in_main)
         if level == HIGH:
+            gie = GIE_MASK
+            intcon.raw &= _CLEAR_GIEH  # InterruptController.enter, inlined (once per ISR)
             self.isr_high_count += 1
             entry, leave = _ENTRY_HIGH, _LEAVE_HIGH
             isr = None if fw is None else fw.isr_high
         else:
+            gie = PEIE_MASK
+            intcon.raw &= _CLEAR_GIEL
             self.isr_low_count += 1
             entry, leave = _ENTRY_LOW, _LEAVE_LOW
             isr = None if fw is None else fw.isr_low

@@ -369,6 +369,11 @@ class MSSP:
         self._con1.raw &= ~CKP & BYTE_MASK
         self._ckp_set_at = NEVER_BEFORE
         self._interrupt(cycle)
+        return self._wait_ckp(cycle)
+
+    def _wait_ckp(self, cycle: int) -> int:
+        """The ISR for the byte at ``cycle`` has run: if CKP is still 0 the main loop has to
+        set it, so advance in small steps until it does; return the stretch."""
         while not self._con1.raw & CKP:
             if self.cpu is None or self.sched.now - cycle >= self.max_stretch:
                 raise BusTimeoutError(
@@ -396,6 +401,22 @@ class MSSP:
         con1 = self._con1.raw  # is_slave and mode, inlined (every START and STOP)
         if not (con1 & SSPEN and con1 & SSPM_MASK in SLAVE_MODES):
             return
+        cpu = self.cpu
+        if cpu is None:
+            self._condition_general(cycle, set_bit, clear_bit, con1)
+            return
+        # _advance and _interrupt, inlined (``tests/emulator/test_perf_slave_mssp.py``)
+        sched = self.sched
+        now = sched.now
+        cpu.run_until(cycle if cycle > now else now)
+        self._stat.raw = (self._stat.raw | set_bit) & ~clear_bit & BYTE_MASK
+        if con1 & SSPM_MASK == SSPM_SLAVE7_SP:
+            self._pir1.raw |= self._sspif
+            now = sched.now
+            cpu.run_until(cycle if cycle > now else now)
+
+    def _condition_general(self, cycle: int, set_bit: int, clear_bit: int, con1: int) -> None:
+        """:meth:`_condition` by its parts, once the module is known to be a slave."""
         self._advance(cycle)
         self._stat.raw = (self._stat.raw | set_bit) & ~clear_bit & BYTE_MASK
         if con1 & SSPM_MASK == SSPM_SLAVE7_SP:
@@ -403,16 +424,10 @@ class MSSP:
 
     def _receive(self, byte: int, cycle: int, status: int) -> bool:
         """Load a received byte if BF = 0 and SSPOV = 0 as of ``cycle``; SSPIF either way."""
-        cpu = self.cpu  # _advance(cycle), inlined (every byte)
-        now = self.sched.now
-        if cpu is not None:
-            cpu.run_until(cycle if cycle > now else now)
-        elif cycle > now:
-            self.sched.run_until(cycle)
+        self._advance(cycle)
         stat = self._stat
-        # _bf_at and _sspov_at, inlined (every byte)
-        bf = bool(stat.raw & BF) or self._bf_cleared_at > cycle
-        ack = not bf and not (self._con1.raw & SSPOV or self._sspov_cleared_at > cycle)
+        bf = self._bf_at(cycle)
+        ack = not bf and not self._sspov_at(cycle)
         stat.raw = (stat.raw & ~(D_A | R_W) | status) & BYTE_MASK
         if ack:
             self._buf.raw = byte
@@ -430,6 +445,33 @@ class MSSP:
         return _ACK if ack else _NACK
 
     def i2c_write(self, byte: int, cycle: int) -> TargetReply:
+        """A data byte: :meth:`_receive` then :meth:`_interrupt` with both inlined (every
+        written byte; ``tests/emulator/test_perf_slave_mssp.py`` checks it against them)."""
+        cpu = self.cpu
+        if cpu is None:
+            return self._write_general(byte, cycle)
+        sched = self.sched
+        now = sched.now
+        cpu.run_until(cycle if cycle > now else now)
+        stat = self._stat
+        bf = bool(stat.raw & BF) or self._bf_cleared_at > cycle
+        con1 = self._con1
+        ack = not bf and not (con1.raw & SSPOV or self._sspov_cleared_at > cycle)
+        stat.raw = (stat.raw & ~(D_A | R_W) | D_A) & BYTE_MASK
+        if ack:
+            self._buf.raw = byte
+            stat.raw |= BF
+            if self._con2.raw & SEN:
+                return TargetReply(True, self._hold_until_ckp(cycle))
+        elif bf:
+            con1.raw |= SSPOV
+        self._pir1.raw |= self._sspif
+        now = sched.now
+        cpu.run_until(cycle if cycle > now else now)
+        return _ACK if ack else _NACK
+
+    def _write_general(self, byte: int, cycle: int) -> TargetReply:
+        """:meth:`i2c_write` by its parts (also the path without a CPU)."""
         ack = self._receive(byte, cycle, D_A)
         if ack and self._con2.raw & SEN:
             return TargetReply(True, self._hold_until_ckp(cycle))
@@ -447,13 +489,38 @@ class MSSP:
         return self._buf.raw
 
     def i2c_master_ack(self, ack: bool, cycle: int) -> int:
-        cpu = self.cpu  # _advance(cycle), inlined (every byte)
-        now = self.sched.now
-        if cpu is not None:
-            cpu.run_until(cycle if cycle > now else now)
-        elif cycle > now:
-            self.sched.run_until(cycle)
+        """:meth:`_master_ack_general` with ``_advance``, ``_interrupt`` and the first pass of
+        ``_hold_until_ckp`` inlined (every byte the slave transmits;
+        ``tests/emulator/test_perf_slave_mssp.py`` checks it against the general path)."""
+        cpu = self.cpu
+        if cpu is None:
+            return self._master_ack_general(ack, cycle)
+        sched = self.sched
+        now = sched.now
+        cpu.run_until(cycle if cycle > now else now)
+        stat = self._stat
         if not ack:  # master NACK ends the read: slave logic resets (AN734 state 5)
+            stat.raw = (stat.raw | D_A) & ~R_W & BYTE_MASK
+            self._pir1.raw |= self._sspif
+            now = sched.now
+            cpu.run_until(cycle if cycle > now else now)
+            return 0
+        stat.raw |= D_A | R_W
+        con1 = self._con1
+        con1.raw &= ~CKP & BYTE_MASK
+        self._ckp_set_at = NEVER_BEFORE
+        self._pir1.raw |= self._sspif
+        now = sched.now
+        cpu.run_until(cycle if cycle > now else now)
+        if not con1.raw & CKP:
+            return self._wait_ckp(cycle)
+        held = self._ckp_set_at - cycle
+        return held if held > 0 else 0
+
+    def _master_ack_general(self, ack: bool, cycle: int) -> int:
+        """:meth:`i2c_master_ack` by its parts (also the path without a CPU)."""
+        self._advance(cycle)
+        if not ack:
             self._stat.raw = (self._stat.raw | D_A) & ~R_W & BYTE_MASK
             self._interrupt(cycle)
             return 0

@@ -31,7 +31,10 @@ Peripheral side (no hooks fire, no access rules apply)::
 Hooks: ``read() -> int`` replaces the stored value as what firmware sees (SSPBUF, TMR0L, PORTx);
 ``write(old, new)`` runs after the new value is stored (``new`` already merged per access rules;
 the hook may overwrite ``reg.raw``). A register has at most one read hook; write hooks chain in
-the order they were added.
+the order they were added. A write hook may say which writes it cares about
+(``changed=mask``: a bit of the mask changed; ``rising=mask``: a bit of the mask went 0 -> 1);
+it is then not called for the others, which saves a call on writes nobody acts on (clearing
+SSPIF in every MSSP interrupt, for instance).
 
 Peripheral convention: each peripheral class takes ``(regs: SfrFile, sched: Scheduler)`` plus
 keyword options, attaches its hooks in ``__init__`` and has ``reset()``. The PIC18F452 map is
@@ -105,12 +108,23 @@ def port_bits(prefix: str, count: int = REG_WIDTH) -> tuple[Field, ...]:
     return tuple(flag(f"{prefix}{i}", i) for i in range(count))
 
 
+@dataclass(frozen=True, slots=True)
+class _HookEntry:
+    """One write hook and the writes it is called for (``always``, or its masks)."""
+
+    hook: WriteHook
+    always: bool
+    changed: int
+    rising: int
+
+
 class Register:
     """Run-time state of one SFR. ``read``/``write`` are the firmware path; ``raw`` is not."""
 
     __slots__ = (
         "name", "address", "reset_value", "raw", "fields", "read_hook", "write_hook", "bits",
         "_file", "_keep", "_wmask", "_rcmask", "_rmask", "_badmask", "_chk", "_umask", "_ureset",
+        "_hooks", "hook_always", "hook_changed", "hook_rising", "_plain",
     )
 
     def __init__(self, spec: RegisterSpec, file: SfrFile) -> None:
@@ -119,7 +133,14 @@ class Register:
         self.reset_value = spec.reset & REG_MASK
         self.raw = self.reset_value
         self.read_hook: ReadHook | None = None
+        #: The write hooks as one callable (None: no hook), called when the union filter passes.
         self.write_hook: WriteHook | None = None
+        self._hooks: list[_HookEntry] = []
+        #: Union of the hooks' filters: some hook takes every write, or a write changing a bit
+        #: of ``hook_changed``, or setting a bit of ``hook_rising``.
+        self.hook_always = False
+        self.hook_changed = 0
+        self.hook_rising = 0
         self._file = file
         fields: dict[str, Field] = {}
         access_of: dict[int, Access] = {}
@@ -148,6 +169,8 @@ class Register:
             raise ValueError(f"{spec.name}: reset value sets unimplemented bits")
         self._umask = umask
         self._ureset = self.reset_value & umask
+        #: Every bit plain read/write: a (checked) written value is stored as it is.
+        self._plain = self._keep == 0 and self._rcmask == 0 and self._wmask == REG_MASK
         self.bits: Any = _make_bits_view(self)
 
     # -- firmware path --------------------------------------------------------------------------
@@ -173,10 +196,12 @@ class Register:
             self._file.violation(f"{self.name}: field(s) {', '.join(names)} not modelled "
                                  "(only the reset value is supported)")
         old = self.raw
-        new = (old & self._keep) | (value & self._wmask) | (old & value & self._rcmask)
+        new = value if self._plain else \
+            (old & self._keep) | (value & self._wmask) | (old & value & self._rcmask)
         self.raw = new
         h = self.write_hook
-        if h is not None:
+        if h is not None and (self.hook_always or (old ^ new) & self.hook_changed
+                              or new & ~old & self.hook_rising):
             h(old, new)
 
     def _refuse(self, value: int) -> int:
@@ -187,15 +212,28 @@ class Register:
         return value & ~self._badmask
 
     # -- peripheral helpers ---------------------------------------------------------------------
-    def add_write_hook(self, hook: WriteHook) -> None:
-        prev = self.write_hook
-        if prev is None:
-            self.write_hook = hook
-        else:
-            def chained(old: int, new: int, _a: WriteHook = prev, _b: WriteHook = hook) -> None:
-                _a(old, new)
-                _b(old, new)
-            self.write_hook = chained
+    def add_write_hook(self, hook: WriteHook, *, changed: int | None = None,
+                       rising: int | None = None) -> None:
+        """Chain ``hook`` after the others. With ``changed`` and/or ``rising`` it runs only for
+        a write that changes a bit of ``changed`` or sets (0 -> 1) a bit of ``rising``."""
+        always = changed is None and rising is None
+        entry = _HookEntry(hook, always, changed or 0, rising or 0)
+        self._hooks.append(entry)
+        self.hook_always = self.hook_always or always
+        self.hook_changed |= entry.changed
+        self.hook_rising |= entry.rising
+        if len(self._hooks) == 1:
+            self.write_hook = hook  # the register's filter is this hook's filter
+            return
+        entries = tuple(self._hooks)
+
+        def chained(old: int, new: int) -> None:
+            changes, rises = old ^ new, new & ~old
+            for e in entries:
+                if e.always or changes & e.changed or rises & e.rising:
+                    e.hook(old, new)
+
+        self.write_hook = chained
 
     def field(self, name: str) -> Field:
         f = self.fields.get(name)
@@ -226,13 +264,15 @@ def _with_bit_aliases(fields: Iterable[Field]) -> list[Field]:
 
 def _make_bits_view(register: Register) -> Any:
     """A tiny class whose properties are this register's fields (``PIR1bits.SSPIF``)."""
-    #: name -> (position, field mask, mask of the other bits), for the setter.
-    layout: dict[str, tuple[int, int, int]] = {}
+    #: name -> (position, field mask, mask of the other bits, that mask & the readable bits),
+    #: for the setter.
+    layout: dict[str, tuple[int, int, int, int]] = {}
     ns: dict[str, Any] = {"__slots__": ()}
     write = register.write
     rmask = register._rmask
     chk, umask, ureset = register._chk, register._umask, register._ureset
     keep, wmask, rcmask = register._keep, register._wmask, register._rcmask
+    plain = register._plain  # (INTCON, PIR1, SSPCON1...): the merged value is the value
     for f in register.fields.values():
         pos, fmask, mask = f.pos, (1 << f.width) - 1, f.mask
 
@@ -243,7 +283,8 @@ def _make_bits_view(register: Register) -> Any:
             return ((register.raw & rmask if h is None else h()) >> _p) & _m
 
         ns[f.name] = property(getter)
-        layout[f.name] = (pos, fmask, REG_MASK & ~mask)
+        others = REG_MASK & ~mask
+        layout[f.name] = (pos, fmask, others, others & rmask)
 
     def __setattr__(_self: object, name: str, v: int) -> None:
         # One call per bit write (BSF/BCF): read-modify-write through the register's hooks.
@@ -251,20 +292,25 @@ def _make_bits_view(register: Register) -> Any:
         if f is None:
             register._file.violation(f"{register.name}: no bit field {name!r}")
             return
-        p, m, k = f
+        p, m, k, rk = f
         if not 0 <= v <= m:
             raise ValueError(f"{register.name}.{name}: {v!r} does not fit the field")
         h = register.read_hook
-        value = ((register.raw & rmask if h is None else h()) & k) | (v << p)
+        if h is None:
+            old = register.raw
+            value = (old & rk) | (v << p)
+        else:
+            value = (h() & k) | (v << p)
+            old = register.raw  # after the hook, which may change it
         if value & chk or (value & umask) != ureset:
             write(value)  # refused or unmodelled bits: the full path reports them
             return
         # Register.write's common case, inlined (one call less per BSF/BCF)
-        old = register.raw
-        new = (old & keep) | (value & wmask) | (old & value & rcmask)
+        new = value if plain else (old & keep) | (value & wmask) | (old & value & rcmask)
         register.raw = new
         hook = register.write_hook
-        if hook is not None:
+        if hook is not None and (register.hook_always or (old ^ new) & register.hook_changed
+                                 or new & ~old & register.hook_rising):
             hook(old, new)
 
     def __getattr__(_self: object, name: str) -> int:
@@ -355,14 +401,18 @@ class SfrFile:
         return self[name].field(field).mask
 
     def hook(self, name: str, *, read: ReadHook | None = None,
-             write: WriteHook | None = None) -> Register:
+             write: WriteHook | None = None, changed: int | None = None,
+             rising: int | None = None) -> Register:
+        """Attach hooks; ``changed``/``rising`` filter the write hook (``add_write_hook``)."""
         r = self[name]
         if read is not None:
             if r.read_hook is not None:
                 raise ValueError(f"{name}: a read hook is already attached")
             r.read_hook = read
         if write is not None:
-            r.add_write_hook(write)
+            r.add_write_hook(write, changed=changed, rising=rising)
+        elif changed is not None or rising is not None:
+            raise ValueError(f"{name}: changed/rising filter a write hook; none given")
         return r
 
     def reset(self) -> None:
