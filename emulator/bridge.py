@@ -50,7 +50,7 @@ from emulator.lockstep.channel import ChannelClosed, FrameChannel
 from emulator.lockstep.node import one_line
 from emulator.lockstep.wire import ErrorCode, Kind, encode_error, encode_stretch
 from emulator.rig import messages as msg
-from emulator.rtsched import lock_memory_if_realtime
+from emulator.rtsched import prepare_realtime_child
 from protocol.buspirate import CMD_START, BusPirateDevice, Mode
 
 READ_CHUNK = 4096
@@ -277,7 +277,7 @@ def main_bridge(args: argparse.Namespace) -> int:
         print(f"bridge-emulator: control socket {bridge.sock_path}", flush=True)
         gc.collect()
         gc.freeze()  # long-lived set-up objects out of the collector's way (no stalls mid-run)
-        lock_memory_if_realtime()  # started under a real-time policy (bench_realtime)
+        prepare_realtime_child()  # started under a real-time policy (bench_realtime)
         bridge.serve_forever()
     except _Stop:
         pass

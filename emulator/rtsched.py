@@ -5,8 +5,13 @@ test run, a shell) can hold it for several milliseconds, and a page fault on a s
 not-yet-touched page costs as much again; either makes a 10 ms tick start late. ``SCHED_FIFO``
 at a low real-time priority puts the rig ahead of every ordinary process, and ``mlockall`` keeps
 its pages resident. Children started while the policy is on inherit it (Linux keeps the policy
-across fork and exec); :func:`lock_memory_if_realtime` lets a child lock its own memory, which is
-not inherited.
+across fork and exec); :func:`prepare_realtime_child` lets a child lock its own memory, which is
+not inherited, and pause its cyclic garbage collector.
+
+The collector: a full collection took 9-12 ms here even after ``gc.freeze()`` (one per minute
+or so), a missed tick by itself. The rig makes almost no reference cycles (33 cyclic objects
+in 2000 ticks, measured with ``gc.callbacks``), so during a paced run the automatic collector is
+off (:func:`paused_collector`) and reference counting frees everything else as usual.
 
 Neither needs to succeed: without the privilege (root or CAP_SYS_NICE, or an RLIMIT_RTPRIO) the
 rig runs at the normal policy and ``summary.json`` says so. Nothing virtual depends on it: the
@@ -17,6 +22,7 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
+import gc
 import os
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -83,9 +89,27 @@ def in_realtime_policy() -> bool:
         return False
 
 
-def lock_memory_if_realtime() -> bool:
-    """In a child that inherited a real-time policy: lock its pages too (not inherited)."""
-    return in_realtime_policy() and _mlockall()
+def prepare_realtime_child() -> bool:
+    """In a child that inherited a real-time policy: lock its pages (not inherited) and turn the
+    automatic cyclic collector off for the rest of its life (it ends with the run). False, and
+    nothing touched, under a normal policy."""
+    if not in_realtime_policy():
+        return False
+    gc.disable()
+    return _mlockall()
+
+
+@contextmanager
+def paused_collector(enabled: bool = True) -> Iterator[None]:
+    """The automatic cyclic collector off for the block (when ``enabled``), as it was after."""
+    was = gc.isenabled()
+    if enabled:
+        gc.disable()
+    try:
+        yield
+    finally:
+        if enabled and was:
+            gc.enable()
 
 
 @contextmanager

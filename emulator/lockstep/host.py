@@ -27,7 +27,7 @@ from emulator.lockstep.channel import ChannelClosed, FrameChannel
 from emulator.lockstep.node import Node, PeerFailure, check_reply, close_node, one_line
 from emulator.lockstep.registry import resolve
 from emulator.lockstep.wire import ErrorCode, Kind, decode_error, encode_error
-from emulator.rtsched import lock_memory_if_realtime
+from emulator.rtsched import prepare_realtime_child
 
 EXIT_OK = 0
 EXIT_INIT_FAILED = 1
@@ -219,7 +219,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     # full collection mid-run does not walk it (tens of ms, a missed tick under --realtime).
     gc.collect()
     gc.freeze()
-    lock_memory_if_realtime()  # a --realtime run: the policy came with the fork, the lock does not
+    prepare_realtime_child()  # --realtime: the policy came with the fork; lock memory, pause gc
     try:
         control.send(Kind.READY)
     except (ChannelClosed, OSError):  # the conductor gave up meanwhile (another node failed)

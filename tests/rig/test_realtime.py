@@ -6,6 +6,7 @@ pacing happens, that it changes nothing virtual, and what summary.json reports.
 
 from __future__ import annotations
 
+import gc
 import json
 import os
 import time
@@ -103,7 +104,22 @@ def test_realtime_scheduling_disabled_touches_nothing(monkeypatch: pytest.Monkey
         assert got is None
 
 
-def test_lock_memory_if_realtime_normal_policy_locks_nothing() -> None:
-    if rtsched.in_realtime_policy():
-        pytest.skip("the test process itself runs under a real-time policy")
-    assert rtsched.lock_memory_if_realtime() is False
+def test_prepare_realtime_child_normal_policy_touches_nothing() -> None:
+    assert not rtsched.in_realtime_policy()  # pytest runs under the normal policy
+    assert gc.isenabled()
+    assert rtsched.prepare_realtime_child() is False
+    assert gc.isenabled()
+
+
+def test_paused_collector_restores_collector_state() -> None:
+    assert gc.isenabled()
+    with rtsched.paused_collector():
+        assert not gc.isenabled()
+    assert gc.isenabled()
+    with rtsched.paused_collector(False):
+        assert gc.isenabled()
+
+
+def test_run_rig_realtime_collector_on_again_after_run(tmp_path: Path) -> None:
+    run_rig(_cfg("inprocess"), tmp_path, plots=False, realtime=True, progress=False)
+    assert gc.isenabled()
