@@ -123,7 +123,10 @@ def bulk_write(data: bytes) -> bytes:
     data = bytes(data)
     if not 1 <= len(data) <= BULK_MAX:
         raise FieldRangeError("buspirate.bulk_write", f"{len(data)} bytes, need 1..{BULK_MAX}")
-    return bytes(BulkWrite.build({"op": {"count_m1": len(data) - 1}, "data": data}))
+    # The image of BulkWrite, built by hand: construct's build leaves a reference cycle per
+    # call (context <-> stream) for the collector, two per transaction on the serial path.
+    # tests/protocol/test_buspirate.py checks it against BulkWrite.build for every length.
+    return bytes((OP_BULK_WRITE << 4 | (len(data) - 1),)) + data
 
 
 def speed(bus_hz: int) -> bytes:

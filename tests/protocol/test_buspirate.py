@@ -45,7 +45,15 @@ def test_bulk_write_encoding_count_minus_one_in_low_nibble(data: bytes, wire: by
     assert bp.BulkWrite.parse(wire).data == data
 
 
-@pytest.mark.parametrize("n", [0, 17])
+@pytest.mark.parametrize("n", range(1, bp.BULK_MAX + 1))
+def test_bulk_write_image_equals_construct_build(n: int) -> None:
+    data = bytes(range(0xF0, 0xF0 + n))
+    built = bp.BulkWrite.build({"op": {"count_m1": n - 1}, "data": data})
+    assert bp.bulk_write(data) == built
+    assert bp.BulkWrite.parse(bp.bulk_write(data)).data == data
+
+
+@pytest.mark.parametrize("n", [0, 17, 40])
 def test_bulk_write_bad_length_raises_field_range(n: int) -> None:
     with pytest.raises(FieldRangeError, match="bulk_write"):
         bp.bulk_write(bytes(n))
