@@ -8,14 +8,10 @@ its pages resident. Children started while the policy is on inherit it (Linux ke
 across fork and exec); :func:`prepare_realtime_child` lets a child lock its own memory, which is
 not inherited, and pause its cyclic garbage collector.
 
-The collector: a full collection took 9-12 ms here even after ``gc.freeze()`` (one per minute
-or so), a missed tick by itself. The rig makes almost no reference cycles (33 cyclic objects
-in 2000 ticks, measured with ``gc.callbacks``), so during a paced run the automatic collector is
-off (:func:`paused_collector`) and reference counting frees everything else as usual.
-
-Neither needs to succeed: without the privilege (root or CAP_SYS_NICE, or an RLIMIT_RTPRIO) the
-rig runs at the normal policy and ``summary.json`` says so. Nothing virtual depends on it: the
-scheduling only changes *when* work runs on the wall clock, never what it computes.
+The collector: a full (oldest-generation) collection took 9-12 ms here even after
+``gc.freeze()``, once a minute or so: a missed tick by itself. During a paced run the oldest
+generation is never collected (:func:`no_full_collections`); the young generations still are
+(well under a millisecond each), so reference cycles made during the run are still freed.
 """
 
 from __future__ import annotations
@@ -89,27 +85,32 @@ def in_realtime_policy() -> bool:
         return False
 
 
+#: A threshold for the oldest generation that is never reached: no full collection.
+_NEVER = 2**31 - 1
+
+
 def prepare_realtime_child() -> bool:
-    """In a child that inherited a real-time policy: lock its pages (not inherited) and turn the
-    automatic cyclic collector off for the rest of its life (it ends with the run). False, and
-    nothing touched, under a normal policy."""
+    """In a child that inherited a real-time policy: lock its pages (not inherited) and stop
+    full collections for the rest of its life (it ends with the run). False, and nothing
+    touched, under a normal policy."""
     if not in_realtime_policy():
         return False
-    gc.disable()
+    t0, t1, _ = gc.get_threshold()
+    gc.set_threshold(t0, t1, _NEVER)
     return _mlockall()
 
 
 @contextmanager
-def paused_collector(enabled: bool = True) -> Iterator[None]:
-    """The automatic cyclic collector off for the block (when ``enabled``), as it was after."""
-    was = gc.isenabled()
+def no_full_collections(enabled: bool = True) -> Iterator[None]:
+    """No collection of the oldest generation inside the block (when ``enabled``)."""
+    before = gc.get_threshold()
     if enabled:
-        gc.disable()
+        gc.set_threshold(before[0], before[1], _NEVER)
     try:
         yield
     finally:
-        if enabled and was:
-            gc.enable()
+        if enabled:
+            gc.set_threshold(*before)
 
 
 @contextmanager

@@ -219,7 +219,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     # full collection mid-run does not walk it (tens of ms, a missed tick under --realtime).
     gc.collect()
     gc.freeze()
-    prepare_realtime_child()  # --realtime: the policy came with the fork; lock memory, pause gc
+    prepare_realtime_child()  # --realtime: the policy came with the fork; lock, no full gc
     try:
         control.send(Kind.READY)
     except (ChannelClosed, OSError):  # the conductor gave up meanwhile (another node failed)

@@ -36,7 +36,7 @@ from emulator.progress import ProgressBar
 from emulator.rig import messages as msg
 from emulator.rig.master_node import MASTER_FIELDS
 from emulator.rig.nodes import node_blob
-from emulator.rtsched import paused_collector, realtime_scheduling
+from emulator.rtsched import no_full_collections, realtime_scheduling
 from emulator.runlog import (
     LOG_COLUMNS,
     SUMMARY_COLUMNS,
@@ -238,7 +238,7 @@ def run_rig(
             with (
                 LogWriter(out / "log.csv", columns) as log,
                 ProgressBar(n_ticks, label="rig", enabled=progress) as bar,
-                paused_collector(realtime),  # a full collection alone can miss a tick
+                no_full_collections(realtime),  # a full collection alone can miss a tick
             ):
                 try:
                     adc, enc, plant_vals = msg.decode_sense(conductor.call("plant", b"I"))

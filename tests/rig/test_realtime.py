@@ -106,20 +106,45 @@ def test_realtime_scheduling_disabled_touches_nothing(monkeypatch: pytest.Monkey
 
 def test_prepare_realtime_child_normal_policy_touches_nothing() -> None:
     assert not rtsched.in_realtime_policy()  # pytest runs under the normal policy
-    assert gc.isenabled()
+    before = gc.get_threshold()
     assert rtsched.prepare_realtime_child() is False
-    assert gc.isenabled()
+    assert gc.get_threshold() == before
 
 
-def test_paused_collector_restores_collector_state() -> None:
-    assert gc.isenabled()
-    with rtsched.paused_collector():
-        assert not gc.isenabled()
-    assert gc.isenabled()
-    with rtsched.paused_collector(False):
-        assert gc.isenabled()
+def _generations_collected_while_churning() -> set[int]:
+    """Make many young, long-lived and cyclic containers; which generations got collected."""
+    collected: set[int] = set()
+
+    def note(phase: str, info: dict[str, int]) -> None:
+        if phase == "start":
+            collected.add(info["generation"])
+
+    keep: list[object] = []
+    gc.callbacks.append(note)
+    try:
+        for i in range(400_000):
+            a: list[object] = []
+            a.append(a)  # a cycle
+            if i % 2 == 0:
+                keep.append(a)  # survivors: they age into the oldest generation
+    finally:
+        gc.callbacks.remove(note)
+    return collected
 
 
-def test_run_rig_realtime_collector_on_again_after_run(tmp_path: Path) -> None:
+def test_no_full_collections_oldest_generation_never_collected_then_restored() -> None:
+    before = gc.get_threshold()
+    assert 2 in _generations_collected_while_churning()  # what happens normally
+    with rtsched.no_full_collections():
+        assert gc.get_threshold()[:2] == before[:2]
+        got = _generations_collected_while_churning()
+    assert gc.get_threshold() == before
+    assert 0 in got and 2 not in got
+    with rtsched.no_full_collections(False):
+        assert gc.get_threshold() == before
+
+
+def test_run_rig_realtime_collector_thresholds_restored_after_run(tmp_path: Path) -> None:
+    before = gc.get_threshold()
     run_rig(_cfg("inprocess"), tmp_path, plots=False, realtime=True, progress=False)
-    assert gc.isenabled()
+    assert gc.get_threshold() == before
