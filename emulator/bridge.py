@@ -340,7 +340,38 @@ def bench_realtime(
     return {"realtime": summary["realtime"], "speed": summary["speed"], "mode": mode}
 
 
-if __name__ == "__main__":  # python -m emulator.bridge [SECONDS] [MODE]: the realtime benchmark
+def bench_empty_loop(duration_s: float = 60.0) -> dict[str, Any]:
+    """The platform's floor: the same pacer and scheduling around ticks that do no work.
+
+    Misses here are the machine's (a VM's vCPU held off by its host, say), not the rig's: no
+    rig run can do better than this loop on the same machine.
+    """
+    from emulator.rig.runner import _Pacer
+    from emulator.rtsched import realtime_scheduling
+
+    n = round(duration_s / 0.01)
+    pacer = _Pacer(0.01, True)
+    with realtime_scheduling() as scheduling:
+        cpus = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
+        if cpus is not None:  # where the rig's conductor runs in multiprocess mode
+            os.sched_setaffinity(0, {min(cpus)})
+        try:
+            pacer.start()
+            for k in range(1, n + 1):
+                pacer.wait(k)
+        finally:
+            if cpus is not None:
+                os.sched_setaffinity(0, cpus)
+    out = pacer.summary()
+    if scheduling is not None:
+        out["scheduling"] = scheduling.as_dict()
+    return {"realtime": out, "mode": "empty loop"}
+
+
+if __name__ == "__main__":  # python -m emulator.bridge [SECONDS] [MODE|empty]: realtime benchmark
     secs = float(sys.argv[1]) if len(sys.argv) > 1 else 60.0
     bench_mode = sys.argv[2] if len(sys.argv) > 2 else "multiprocess"
-    print(json.dumps(bench_realtime(secs, mode=bench_mode), indent=2))
+    if bench_mode == "empty":
+        print(json.dumps(bench_empty_loop(secs), indent=2))
+    else:
+        print(json.dumps(bench_realtime(secs, mode=bench_mode), indent=2))

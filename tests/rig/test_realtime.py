@@ -148,3 +148,14 @@ def test_run_rig_realtime_collector_thresholds_restored_after_run(tmp_path: Path
     before = gc.get_threshold()
     run_rig(_cfg("inprocess"), tmp_path, plots=False, realtime=True, progress=False)
     assert gc.get_threshold() == before
+
+
+def test_bench_empty_loop_paces_without_work() -> None:
+    from emulator.bridge import bench_empty_loop
+
+    t0 = time.perf_counter()
+    got = bench_empty_loop(0.2)
+    assert time.perf_counter() - t0 >= 0.19
+    assert got["mode"] == "empty loop"
+    assert got["realtime"]["ticks"] == 20
+    assert os.sched_getscheduler(0) == os.SCHED_OTHER
