@@ -62,6 +62,8 @@ def _libc() -> ctypes.CDLL | None:
 
 
 def _mlockall() -> bool:
+    if os.environ.get(MLOCK_ENV, "1") == "0":
+        return False
     libc = _libc()
     if libc is None or not hasattr(libc, "mlockall"):
         return False
@@ -85,6 +87,10 @@ def in_realtime_policy() -> bool:
         return False
 
 
+#: ``WMR_REALTIME_POLICY=normal`` keeps the normal policy (memory is still locked).
+POLICY_ENV = "WMR_REALTIME_POLICY"
+#: ``WMR_REALTIME_MLOCK=0`` leaves memory unlocked.
+MLOCK_ENV = "WMR_REALTIME_MLOCK"
 #: A threshold for the oldest generation that is never reached: no full collection.
 _NEVER = 2**31 - 1
 
@@ -125,7 +131,9 @@ def realtime_scheduling(enabled: bool = True) -> Iterator[Scheduling | None]:
     setter = getattr(os, "sched_setscheduler", None)
     before: tuple[int, int] | None = None
     policy, priority, note = "SCHED_OTHER", 0, ""
-    if setter is None or not hasattr(os, "SCHED_FIFO"):
+    if os.environ.get(POLICY_ENV, "fifo").lower() in ("normal", "other"):
+        setter, note = None, f"{POLICY_ENV}=normal"
+    elif setter is None or not hasattr(os, "SCHED_FIFO"):
         note = "no real-time scheduling on this platform"
     else:
         try:

@@ -159,3 +159,16 @@ def test_bench_empty_loop_paces_without_work() -> None:
     assert got["mode"] == "empty loop"
     assert got["realtime"]["ticks"] == 20
     assert os.sched_getscheduler(0) == os.SCHED_OTHER
+
+
+def test_realtime_scheduling_env_normal_keeps_policy(monkeypatch: pytest.MonkeyPatch) -> None:
+    def forbidden(*_args: object) -> None:
+        raise AssertionError("must not be called")
+
+    monkeypatch.setenv(rtsched.POLICY_ENV, "normal")
+    monkeypatch.setenv(rtsched.MLOCK_ENV, "0")
+    monkeypatch.setattr(rtsched.os, "sched_setscheduler", forbidden)
+    with rtsched.realtime_scheduling() as got:
+        assert got is not None
+        assert got.policy == "SCHED_OTHER" and rtsched.POLICY_ENV in got.note
+        assert got.memory_locked is False
