@@ -294,8 +294,11 @@ def start_bridge_process(*extra: str, timeout_s: float = 30.0) -> tuple[Any, str
     import re
     import subprocess
 
+    from emulator.rtsched import child_env
+
     proc = subprocess.Popen(
         [sys.executable, "-m", "emulator", "bridge-emulator", *extra],
+        env=child_env(dict(os.environ)),
         stdout=subprocess.PIPE,
         text=True,
     )

@@ -87,6 +87,22 @@ def in_realtime_policy() -> bool:
         return False
 
 
+#: Thread pools of the numeric libraries, one thread each in the rig's processes. Why: OpenBLAS
+#: starts nproc - 1 worker threads at import that busy-wait after a call; in a child pinned to the
+#: rig's one CPU (only its main thread is pinned) such a thread competes with the nodes, and under
+#: SCHED_FIFO it inherits the policy. The rig's matrices are 8x8: a pool gains nothing (10 s
+#: multiprocess: 2.62-2.84 -> 2.49-2.57 s; outputs byte-identical).
+SINGLE_THREAD_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
+def child_env(env: dict[str, str]) -> dict[str, str]:
+    """``env`` with the numeric libraries' pools at one thread (unless the user set them)."""
+    out = dict(env)
+    for key, value in SINGLE_THREAD_ENV.items():
+        out.setdefault(key, value)
+    return out
+
+
 #: ``WMR_REALTIME_POLICY=normal`` keeps the normal policy (memory is still locked).
 POLICY_ENV = "WMR_REALTIME_POLICY"
 #: ``WMR_REALTIME_MLOCK=0`` leaves memory unlocked.

@@ -33,6 +33,7 @@ from emulator.lockstep.channel import ChannelClosed, FrameChannel
 from emulator.lockstep.node import Node, NodeSpec, PeerFailure, check_reply, close_node, one_line
 from emulator.lockstep.registry import check_kind, resolve
 from emulator.lockstep.wire import ErrorCode, Kind, decode_error
+from emulator.rtsched import child_env
 
 Mode = Literal["multiprocess", "inprocess"]
 MODES: tuple[Mode, ...] = ("multiprocess", "inprocess")
@@ -276,7 +277,7 @@ class Conductor:
             child_fds[callee].append(b)
             argv[caller] += ["--call", f"{callee}={a.fileno()}"]
             argv[callee] += ["--serve", f"{caller}={b.fileno()}"]
-        env = dict(os.environ)
+        env = child_env(dict(os.environ))  # no numeric thread pools spinning beside the nodes
         env["PYTHONPATH"] = os.pathsep.join(
             p for p in (_PROJECT_ROOT, env.get("PYTHONPATH", "")) if p
         )
