@@ -172,3 +172,19 @@ def test_realtime_scheduling_env_normal_keeps_policy(monkeypatch: pytest.MonkeyP
         assert got is not None
         assert got.policy == "SCHED_OTHER" and rtsched.POLICY_ENV in got.note
         assert got.memory_locked is False
+
+
+def test_child_env_single_thread_pools_unless_user_set_them() -> None:
+    env = rtsched.child_env({"OMP_NUM_THREADS": "4", "HOME": "/h"})
+    assert env["OPENBLAS_NUM_THREADS"] == "1" and env["MKL_NUM_THREADS"] == "1"
+    assert env["OMP_NUM_THREADS"] == "4" and env["HOME"] == "/h"
+
+
+def test_conductor_children_run_one_thread_each() -> None:
+    from emulator.lockstep import Conductor
+    from emulator.lockstep.testnodes import probe_spec
+
+    with Conductor([probe_spec("a")]) as c:
+        pid = c.pids()["a"]
+        env = open(f"/proc/{pid}/environ", "rb").read().split(b"\0")
+        assert b"OPENBLAS_NUM_THREADS=1" in env or os.environ.get("OPENBLAS_NUM_THREADS")
