@@ -180,7 +180,7 @@ def test_child_env_single_thread_pools_unless_user_set_them() -> None:
     assert env["OMP_NUM_THREADS"] == "4" and env["HOME"] == "/h"
 
 
-def test_conductor_children_run_one_thread_each() -> None:
+def test_conductor_children_env_has_single_thread_pools() -> None:
     from emulator.lockstep import Conductor
     from emulator.lockstep.testnodes import probe_spec
 
