@@ -272,7 +272,7 @@ def bench(*, quick: bool = False, skip_600: bool = False, repeat: int | None = N
     floor = _run_worker("floor", str(QUICK_FLOOR_TICKS if quick else FLOOR_TICKS))["floor_us"]
     res["floor_us"] = floor
     res["floor_ceiling"] = TICK_US / floor
-    print(f"  lockstep floor: one tick's 10 round trips with nodes doing no work, one CPU: "
+    print(f"  lockstep floor: one tick's 12 exchanges with nodes doing no work, one CPU: "
           f"{floor:.0f} us/tick = at most {TICK_US / floor:.1f}x before any emulation",
           file=out)
 

@@ -350,21 +350,15 @@ def bench_empty_loop(duration_s: float = 60.0) -> dict[str, Any]:
     rig run can do better than this loop on the same machine.
     """
     from emulator.rig.runner import _Pacer
-    from emulator.rtsched import realtime_scheduling
+    from emulator.rtsched import one_cpu, realtime_scheduling
 
-    n = round(duration_s / 0.01)
-    pacer = _Pacer(0.01, True)
-    with realtime_scheduling() as scheduling:
-        cpus = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
-        if cpus is not None:  # where the rig's conductor runs in multiprocess mode
-            os.sched_setaffinity(0, {min(cpus)})
-        try:
-            pacer.start()
-            for k in range(1, n + 1):
-                pacer.wait(k)
-        finally:
-            if cpus is not None:
-                os.sched_setaffinity(0, cpus)
+    tick_s = 0.01  # the rig's tick (run.tick must be 10 ms)
+    n = round(duration_s / tick_s)
+    pacer = _Pacer(tick_s, True)
+    with realtime_scheduling() as scheduling, one_cpu():  # where the rig's conductor runs
+        pacer.start()
+        for k in range(1, n + 1):
+            pacer.wait(k)
     out = pacer.summary()
     if scheduling is not None:
         out["scheduling"] = scheduling.as_dict()

@@ -28,6 +28,8 @@ from emulator.errors import RigError
 from emulator.lockstep import Conductor, NodeSpec
 from emulator.rig import messages as msg
 from emulator.rig.nodes import node_blob
+from hostplant.actuators import wheel_speeds
+from hostplant.params import RobotParams
 
 SLAVES = ("slave_r", "slave_l")
 Schedule = list[tuple[int, float]]
@@ -109,17 +111,12 @@ class HardwareSlaves:
     samples next follow the real wheels. A tick without a measurement (a fault) holds the last.
     """
 
-    def __init__(self, r: float, b: float) -> None:
-        self.r = r
-        self.b = b
+    def __init__(self, robot: RobotParams) -> None:
+        self.robot = robot
         self.last = (0.0, 0.0)
 
     def feed(self, cycle: int, enc: tuple[int, int]) -> None:
         """The real boards read their own encoders."""
-
-    def wheel_speeds(self, v: float, omega: float) -> tuple[float, float]:
-        """(ω_R, ω_L) from the master's v, ω (eq. 6)."""
-        return (v + self.b * omega) / self.r, (v - self.b * omega) / self.r
 
     def advance(self, end: int, rec: Mapping[str, float] | None) -> Advance:
         if rec is None:
@@ -127,7 +124,8 @@ class HardwareSlaves:
         at = rec.get("tick_cycle", math.nan)
         cycle = int(at) if math.isfinite(at) else end
         v, w = rec.get("v_meas", math.nan), rec.get("omega_meas", math.nan)
-        new = self.wheel_speeds(v, w) if math.isfinite(v) and math.isfinite(w) else self.last
+        finite = math.isfinite(v) and math.isfinite(w)
+        new = wheel_speeds(v, w, self.robot) if finite else self.last
         sched_r = [(cycle, new[0])] if new[0] != self.last[0] else []
         sched_l = [(cycle, new[1])] if new[1] != self.last[1] else []
         self.last = new
@@ -171,7 +169,7 @@ def plan_bridged(cfg: Any, out: Path) -> BridgedRig | None:
         plant = NodeSpec("plant", "rig.plant", node_blob(cfg, "plant", out))
         return BridgedRig([master, plant], BridgeSlaves(client), emulated=True)
     plant = NodeSpec("plant", "rig.plant", node_blob(cfg, "plant_wheels", out))
-    return BridgedRig([master, plant], HardwareSlaves(cfg.robot.r, cfg.robot.b), emulated=False)
+    return BridgedRig([master, plant], HardwareSlaves(cfg.robot), emulated=False)
 
 
 def fault_message(cfg: Any, master_stats: Mapping[str, int]) -> str:

@@ -6,7 +6,7 @@ not-yet-touched page costs as much again; either makes a 10 ms tick start late. 
 at a low real-time priority puts the rig ahead of every ordinary process, and ``mlockall`` keeps
 its pages resident. Children started while the policy is on inherit it (Linux keeps the policy
 across fork and exec); :func:`prepare_realtime_child` lets a child lock its own memory, which is
-not inherited, and pause its cyclic garbage collector.
+not inherited, and stop its full garbage collections.
 
 The collector: a full (oldest-generation) collection took 9-12 ms here even after
 ``gc.freeze()``, once a minute or so: a missed tick by itself. During a paced run the oldest
@@ -87,6 +87,20 @@ def in_realtime_policy() -> bool:
         return False
 
 
+@contextmanager
+def one_cpu() -> Iterator[None]:
+    """This process (and the children it starts meanwhile) on its lowest CPU, where the rig's
+    multiprocess mode runs; the affinity is restored afterwards (Linux; elsewhere a no-op)."""
+    before = os.sched_getaffinity(0) if hasattr(os, "sched_setaffinity") else None
+    if before is not None:
+        os.sched_setaffinity(0, {min(before)})
+    try:
+        yield
+    finally:
+        if before is not None:
+            os.sched_setaffinity(0, before)
+
+
 #: Thread pools of the numeric libraries, one thread each in the rig's processes. Why: OpenBLAS
 #: starts nproc - 1 worker threads at import that busy-wait after a call; in a child pinned to the
 #: rig's one CPU (only its main thread is pinned) such a thread competes with the nodes, and under
@@ -117,9 +131,13 @@ def prepare_realtime_child() -> bool:
     touched, under a normal policy."""
     if not in_realtime_policy():
         return False
+    _stop_full_collections()
+    return _mlockall()
+
+
+def _stop_full_collections() -> None:
     t0, t1, _ = gc.get_threshold()
     gc.set_threshold(t0, t1, _NEVER)
-    return _mlockall()
 
 
 @contextmanager
@@ -127,7 +145,7 @@ def no_full_collections(enabled: bool = True) -> Iterator[None]:
     """No collection of the oldest generation inside the block (when ``enabled``)."""
     before = gc.get_threshold()
     if enabled:
-        gc.set_threshold(before[0], before[1], _NEVER)
+        _stop_full_collections()
     try:
         yield
     finally:

@@ -71,9 +71,13 @@ def _kinematic_rows(a: FloatMatrix, robot: RobotParams) -> None:
     a[IDIST, IV] = 1.0  # distance within the step, for the pose quadrature
 
 
+def wheel_speeds(v: float, omega: float, robot: RobotParams) -> tuple[float, float]:
+    """(ω_R, ω_L) in rad/s of the body speeds v, ω (eq. 6)."""
+    return (v + robot.b * omega) / robot.r, (v - robot.b * omega) / robot.r
+
+
 def _wheel_speeds(z: list[float], robot: RobotParams) -> tuple[float, float]:
-    v, w = z[IV], z[IW]
-    return (v + robot.b * w) / robot.r, (v - robot.b * w) / robot.r
+    return wheel_speeds(z[IV], z[IW], robot)
 
 
 class IdealActuator:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from hostplant.actuators import make_actuator
+from hostplant.actuators import make_actuator, wheel_speeds
 from hostplant.dynamics import IPHI, ITH1, ITH2, IV, IW, N_STATES, Stepper, wrap_angle
 from hostplant.errors import ActuatorModeError
 from hostplant.params import EncoderParams, MotorParams, RobotParams, SensorParams
@@ -176,7 +176,8 @@ class Plant:
 
     @property
     def inputs(self) -> tuple[float, float]:
-        """The held inputs: (T1, T2) for ``ideal``, (d1, d2) after clamping for ``dcmotor``."""
+        """The held inputs: (T1, T2) for ``ideal``, (d1, d2) after clamping for ``dcmotor``,
+        (ω_R, ω_L) for ``wheels``."""
         return self._u
 
     @property
@@ -216,8 +217,7 @@ class Plant:
 
     def wheel_speeds(self) -> tuple[float, float]:
         """(ω_R, ω_L) at the wheels (eq. 6), rad/s."""
-        v, w, rb = self._z[IV], self._z[IW], self.robot
-        return (v + rb.b * w) / rb.r, (v - rb.b * w) / rb.r
+        return wheel_speeds(self._z[IV], self._z[IW], self.robot)
 
     def applied_torques(self) -> tuple[float, float]:
         """(T1, T2) reaching the wheels now, N·m."""

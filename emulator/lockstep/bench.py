@@ -12,8 +12,8 @@ import statistics
 import time
 
 from emulator.lockstep.conductor import Conductor, Mode
-from emulator.lockstep.node import NodeSpec
-from emulator.lockstep.testnodes import Op, forward, op, sequence
+from emulator.lockstep.testnodes import Op, forward, op, probe_spec, sequence
+from emulator.rtsched import one_cpu
 
 NS_PER_US = 1000
 
@@ -29,12 +29,17 @@ def _median_us(fn, n: int) -> float:  # type: ignore[no-untyped-def]
     return statistics.median(samples) / NS_PER_US
 
 
+def _probes(mode: Mode) -> Conductor:
+    """Four probe nodes shaped like the rig: m calls r and l (the master and its two slaves)."""
+    specs = [probe_spec(n) for n in ("m", "r", "l", "p")]
+    return Conductor(specs, [("m", "r"), ("m", "l")], mode=mode)
+
+
 def measure(mode: Mode = "multiprocess", n: int = 2000, payload: int = 64) -> dict[str, float]:
     """Median microseconds per operation for one mode."""
-    specs = [NodeSpec(n, "lockstep.probe", f'tag = "{n}"'.encode()) for n in ("m", "r", "l", "p")]
     echo = op(Op.ECHO, bytes(payload))
     via_peer = forward("r", echo)
-    with Conductor(specs, [("m", "r"), ("m", "l")], mode=mode) as c:
+    with _probes(mode) as c:
         return {
             "call": _median_us(lambda: c.call("l", echo), n),
             "peer_call": _median_us(lambda: c.call("m", via_peer), n),
@@ -46,9 +51,9 @@ def measure(mode: Mode = "multiprocess", n: int = 2000, payload: int = 64) -> di
 def rig_tick_pattern(c: Conductor, payload: int = 64):  # type: ignore[no-untyped-def]
     """One rig tick's messages with nodes that do no work: the floor under the rig's speed.
 
-    As ``emulator.rig.runner`` sends them: FEED to both slaves, TICK to the master, which
-    makes six transfers to the slaves (two STATUS reads, two COMMAND writes, the LATCH to
-    both), ADVANCE to both slaves, ADVANCE to the plant.
+    As ``emulator.rig.runner`` sends them, 12 request/reply exchanges: FEED to both slaves,
+    TICK to the master, which makes six transfers to the slaves (two STATUS reads, two COMMAND
+    writes, the LATCH to both), ADVANCE to both slaves, ADVANCE to the plant.
     """
     echo = op(Op.ECHO, bytes(payload))
     tick = sequence([("r", echo), ("l", echo)] * 3)
@@ -64,28 +69,16 @@ def rig_tick_pattern(c: Conductor, payload: int = 64):  # type: ignore[no-untype
 
 
 def _pinned(n: int, payload: int) -> dict[str, float]:
-    """Multiprocess with this process and its children on one CPU (restored afterwards)."""
-    before = os.sched_getaffinity(0)
-    os.sched_setaffinity(0, {min(before)})
-    try:
+    """Multiprocess with this process and its children on one CPU."""
+    with one_cpu():
         return measure("multiprocess", n, payload)
-    finally:
-        os.sched_setaffinity(0, before)
 
 
 def rig_floor_us(n: int = 2000, payload: int = 64) -> float:
     """Median wall us of :func:`rig_tick_pattern`, multiprocess with every process on one CPU
     (as the rig runs): what one tick costs in messaging alone."""
-    specs = [NodeSpec(n, "lockstep.probe", f'tag = "{n}"'.encode()) for n in ("m", "r", "l", "p")]
-    before = os.sched_getaffinity(0) if hasattr(os, "sched_setaffinity") else None
-    if before is not None:
-        os.sched_setaffinity(0, {min(before)})
-    try:
-        with Conductor(specs, [("m", "r"), ("m", "l")], mode="multiprocess") as c:
-            return _median_us(rig_tick_pattern(c, payload), n)
-    finally:
-        if before is not None:
-            os.sched_setaffinity(0, before)
+    with one_cpu(), _probes("multiprocess") as c:
+        return _median_us(rig_tick_pattern(c, payload), n)
 
 
 def bench_roundtrip(n: int = 2000, payload: int = 64) -> dict[str, dict[str, float]]:

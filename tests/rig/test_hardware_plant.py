@@ -16,7 +16,7 @@ Q = 100_000  # cycles per 10 ms tick at 40 MHz
 
 def test_hardware_slaves_measured_speeds_become_wheel_schedules() -> None:
     cfg = default_config()
-    hw = HardwareSlaves(cfg.robot.r, cfg.robot.b)
+    hw = HardwareSlaves(cfg.robot)
     v, w = 0.0075, 0.02
     _, sched_r, _, sched_l = hw.advance(3 * Q, {"tick_cycle": 2 * Q, "v_meas": v, "omega_meas": w})
     (c_r, w_r), (c_l, w_l) = sched_r[0], sched_l[0]
@@ -32,7 +32,7 @@ def test_hardware_slaves_measured_speeds_become_wheel_schedules() -> None:
 def test_plant_node_for_real_boards_moves_with_reported_speeds() -> None:
     cfg = default_config()
     node = PlantNode(cfg, "wheels")
-    hw = HardwareSlaves(cfg.robot.r, cfg.robot.b)
+    hw = HardwareSlaves(cfg.robot)
     start = node.plant.state
     v = 0.01
     for k in range(1, 101):  # 1 s of ticks, the boards reporting v = 10 mm/s straight ahead

@@ -42,7 +42,7 @@ def test_run_rig_realtime_paces_and_changes_nothing_virtual(mode: str, tmp_path:
     rt = json.loads((paced / "summary.json").read_text())["realtime"]
     assert rt["enabled"] is True
     assert rt["ticks"] == round(DURATION / 0.01)
-    assert rt["deadline_misses"] >= 0
+    assert isinstance(rt["deadline_misses"], int)
     assert 0.0 <= rt["jitter_ms"]["p50"] <= rt["jitter_ms"]["p99"] <= rt["jitter_ms"]["max"]
     assert rt["scheduling"]["policy"] in ("SCHED_FIFO", "SCHED_OTHER")
     off = json.loads((free / "summary.json").read_text())["realtime"]
@@ -180,11 +180,14 @@ def test_child_env_single_thread_pools_unless_user_set_them() -> None:
     assert env["OMP_NUM_THREADS"] == "4" and env["HOME"] == "/h"
 
 
-def test_conductor_children_env_has_single_thread_pools() -> None:
+def test_conductor_children_env_has_single_thread_pools(monkeypatch: pytest.MonkeyPatch) -> None:
     from emulator.lockstep import Conductor
     from emulator.lockstep.testnodes import probe_spec
 
+    for key in rtsched.SINGLE_THREAD_ENV:
+        monkeypatch.delenv(key, raising=False)
     with Conductor([probe_spec("a")]) as c:
         pid = c.pids()["a"]
-        env = open(f"/proc/{pid}/environ", "rb").read().split(b"\0")
-        assert b"OPENBLAS_NUM_THREADS=1" in env or os.environ.get("OPENBLAS_NUM_THREADS")
+        with open(f"/proc/{pid}/environ", "rb") as f:
+            env = f.read().split(b"\0")
+    assert b"OPENBLAS_NUM_THREADS=1" in env and b"OMP_NUM_THREADS=1" in env
