@@ -307,6 +307,14 @@ def _positive(v: Any) -> str | None:
     return None if v > 0 else f"must be > 0, got {v!r}"
 
 
+def _watchdog_ms(v: Any) -> str | None:
+    """The slaves count their watchdog in whole 10 ms ticks, in a byte (1..254 ticks)."""
+    ticks = v / 10.0
+    if not (1 <= ticks <= 254 and ticks == round(ticks)):
+        return f"must be a whole number of 10 ms ticks from 10 to 2540 ms, got {v!r}"
+    return None
+
+
 def _non_negative(v: Any) -> str | None:
     return None if v >= 0 else f"must be >= 0, got {v!r}"
 
@@ -348,7 +356,7 @@ _RULES: dict[str, dict[str, Rule]] = {
     "rig": {
         "mode": _one_of(*MODES),
         "controller": _one_of(*CONTROLLERS),
-        "watchdog_ms": _positive,
+        "watchdog_ms": _watchdog_ms,
     },
 }
 

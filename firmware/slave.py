@@ -51,6 +51,8 @@ BYTE_MASK = (1 << BYTE_BITS) - 1
 #: Output off and the WATCHDOG flag when more than this many ticks (50 ms) pass without a LATCH
 #: that applies a command; i.e. it trips 50..60 ms after the last good LATCH.
 WATCHDOG_TICKS = 5
+#: wd_ticks is a byte that counts to one past the limit.
+WATCHDOG_TICKS_MAX = 254
 DIR_PIN = 0  #: RD0: H-bridge direction, 1 = reverse (negative duty)
 BRAKE_PIN = 1  #: RD1: H-bridge brake, 1 = both low-side switches on (winding shorted)
 _PWM_LSB_BITS = 2  #: CCP1CON<5:4> hold the two low bits of the 10-bit duty
@@ -96,10 +98,17 @@ class SlaveFirmware:
     """One servo slave; ``addr`` is its 7-bit I2C address (0x10 right, 0x11 left)."""
 
     def __init__(self, addr: int, *, motor: MotorParams | None = None,
-                 encoder: EncoderParams | None = None) -> None:
+                 encoder: EncoderParams | None = None,
+                 watchdog_ticks: int = WATCHDOG_TICKS) -> None:
         if not isinstance(addr, int) or not USER_ADDR_MIN <= addr <= USER_ADDR_MAX:
             raise ValueError(f"addr: {addr!r} is not a non-reserved 7-bit address (0x08..0x77)")
+        if not isinstance(watchdog_ticks, int) or not 1 <= watchdog_ticks <= WATCHDOG_TICKS_MAX:
+            raise ValueError(
+                f"watchdog_ticks: {watchdog_ticks!r} must be 1..{WATCHDOG_TICKS_MAX} ticks"
+            )
         self.addr = addr
+        #: Compile-time constant of the firmware (``rig.watchdog_ms`` / 10 ms).
+        self.watchdog_ticks = watchdog_ticks
         self.motor = motor if motor is not None else MotorParams()
         self.encoder = encoder if encoder is not None else EncoderParams()
         self.consts = ServoConstants.compile(self.motor, self.encoder, TICK_CYCLES / FCY_HZ)
@@ -220,9 +229,9 @@ class SlaveFirmware:
         mcu.spend(1 + costs.BIT_TEST_BRANCH)  # INCF ticks; if (wd_armed)
         if ram.wd_armed:
             mcu.spend(2 * costs.BIT_TEST_BRANCH + 1)  # if (wd_ticks <= N) wd_ticks++
-            if ram.wd_ticks <= WATCHDOG_TICKS:
+            if ram.wd_ticks <= self.watchdog_ticks:
                 ram.wd_ticks += 1
-            if ram.wd_ticks > WATCHDOG_TICKS:
+            if ram.wd_ticks > self.watchdog_ticks:
                 ram.f_watchdog = 1
                 mcu.spend(costs.BIT_SET)
         self._update_output(mcu)

@@ -28,7 +28,8 @@ def build_slave_firmware(cfg: RigConfig, role: str) -> object:
     from firmware.slave import SlaveFirmware
 
     addr = cfg.bus.addr_right if role == "right" else cfg.bus.addr_left
-    return SlaveFirmware(addr, motor=cfg.motor, encoder=cfg.encoder)
+    ticks = round(cfg.rig.watchdog_ms / 10.0)  # validated: whole 10 ms slave ticks
+    return SlaveFirmware(addr, motor=cfg.motor, encoder=cfg.encoder, watchdog_ticks=ticks)
 
 
 def applied_torque(fw: object) -> float:

@@ -42,6 +42,9 @@ def test_config_mass_alias_sets_m() -> None:
         ("[motor]\nresistance = -2.0\n", "motor.resistance"),
         ("[bus]\nhz = 123\n", "bus.hz"),
         ("[bus]\naddr_left = 16\n", "bus.addr_left"),
+        ("[rig]\nwatchdog_ms = 55.0\n", "rig.watchdog_ms"),
+        ("[rig]\nwatchdog_ms = 0.0\n", "rig.watchdog_ms"),
+        ("[rig]\nwatchdog_ms = 3000.0\n", "rig.watchdog_ms"),
         (
             '[seam]\nsegments = [{kind = "arc", radius = 0.2, angle_deg = -90.0}]\n',
             "seam.segments[0].radius",

@@ -178,6 +178,22 @@ def test_slave_watchdog_holds_50ms_then_cuts_output_and_flags() -> None:
     assert board_duty(rig.mcu) == 0.0
 
 
+def test_slave_watchdog_configured_ticks_trip_after_that_many() -> None:
+    rig = SlaveRig(firmware=lambda addr: SlaveFirmware(addr, watchdog_ticks=2))
+    rig.advance(rig.tick_on[0] + TICK_CYCLES // 2)
+    t0 = _latched_at(rig, 1, 1.0)
+    rig.advance(t0 + 2 * TICK_CYCLES)
+    assert not rig.fw.ram.f_watchdog
+    rig.advance(t0 + 3 * TICK_CYCLES)
+    assert rig.fw.ram.f_watchdog and rig.fw.ram.duty == 0
+
+
+@pytest.mark.parametrize("ticks", [0, 255, 2.5])
+def test_slave_watchdog_ticks_out_of_range_raises_value_error(ticks: object) -> None:
+    with pytest.raises(ValueError, match="watchdog_ticks"):
+        SlaveFirmware(R_ADDR, watchdog_ticks=ticks)  # type: ignore[arg-type]
+
+
 def test_slave_watchdog_needs_clear_fault_to_drive_again() -> None:
     rig = SlaveRig()
     t0 = _latched_at(rig, 1, 1.0)
