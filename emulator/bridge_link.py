@@ -151,12 +151,6 @@ class BridgeClient:
         self.send(target, request)
         return self.receive()
 
-    def call_many(self, requests: list[tuple[str, bytes]]) -> list[bytes]:
-        """Several requests in one go (one wake-up of the bridge), replies in order."""
-        for target, request in requests:
-            self.send(target, request)
-        return [self.receive() for _ in requests]
-
     def reset(self, config_toml: str) -> None:
         """Power-cycle the bridge's slaves with this run's configuration (a run starts at 0)."""
         self.call(BRIDGE_TARGET, OP_RESET + config_toml.encode())

@@ -24,10 +24,6 @@ class BusError(RigError, IOError):
     """An I2C bus fault (bus error, lost arbitration, START during a transfer)."""
 
 
-class NackError(BusError):
-    """A slave did not acknowledge an address or data byte."""
-
-
 class BusTimeoutError(BusError, TimeoutError):
     """A bus operation did not complete in time."""
 

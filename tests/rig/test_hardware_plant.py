@@ -43,3 +43,4 @@ def test_plant_node_for_real_boards_moves_with_reported_speeds() -> None:
     assert st.v == pytest.approx(v)
     travelled = math.hypot(st.x - start.x, st.y - start.y)
     assert travelled == pytest.approx(v * 1.0, rel=1e-9)  # from cycle 2Q (tick 1) to 102Q
+
