@@ -6,10 +6,10 @@ STAMP  := $(VENV)/.installed
 ARGS   ?=
 
 .DEFAULT_GOAL := help
-.PHONY: help setup run simulate test lint plots bench compare sensitivity clean
+.PHONY: help setup run simulate test lint plots bench bench-realtime compare sensitivity clean
 
 help:  ## list the targets
-	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-12s %s\n", $$1, $$2}'
+	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-15s %s\n", $$1, $$2}'
 
 $(STAMP): pyproject.toml
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "error: $(PYTHON) not found (Python >= 3.11 is required)"; exit 2; }
@@ -38,6 +38,9 @@ plots: $(STAMP)  ## regenerate the README/doc figures into docs/img
 
 bench: $(STAMP)  ## print speed and memory figures
 	$(BIN)/python -m emulator.bench $(ARGS)
+
+bench-realtime: $(STAMP)  ## --realtime deadline misses vs the machine's own (~10 min)
+	$(BIN)/python -m emulator.rtbench $(ARGS)
 
 compare: $(STAMP)  ## fixed-point vs float comparison report on the default scenario
 	$(BIN)/wmr-rig compare --fixed-vs-float $(ARGS)

@@ -14,7 +14,8 @@ Each run resets the slaves with its own configuration (control request ``R``: po
 end the bridge cleanly (exit 0): the advertisement and socket are removed, the pty closed.
 ``WMR_BRIDGE_TRACE=1`` logs every serial and control exchange on stderr.
 
-:func:`bench_realtime` measures ``run --realtime`` against a bridge (deadline misses, jitter).
+``python -m emulator.rtbench`` (``make bench-realtime``) measures ``run --realtime`` against a
+bridge: deadline misses and jitter beside those of a control loop.
 """
 
 from __future__ import annotations
@@ -277,7 +278,7 @@ def main_bridge(args: argparse.Namespace) -> int:
         print(f"bridge-emulator: control socket {bridge.sock_path}", flush=True)
         gc.collect()
         gc.freeze()  # long-lived set-up objects out of the collector's way (no stalls mid-run)
-        prepare_realtime_child()  # started under a real-time policy (bench_realtime)
+        prepare_realtime_child()  # started under a real-time policy (emulator.rtbench)
         bridge.serve_forever()
     except _Stop:
         pass
@@ -313,62 +314,3 @@ def start_bridge_process(*extra: str, timeout_s: float = 30.0) -> tuple[Any, str
         proc.kill()
         raise RigError("bridge-emulator: no pty path printed")
     return proc, match.group(0)
-
-
-def bench_realtime(
-    duration_s: float = 60.0, *, mode: str = "multiprocess", out: Path | None = None
-) -> dict[str, Any]:
-    """``run --realtime`` for ``duration_s`` against a fresh emulated bridge; the summary's
-    ``realtime`` block (deadline misses, jitter p50/p99/max in ms) plus the run's speed."""
-    import tempfile
-
-    from emulator.config import default_config
-    from emulator.rig.runner import run_rig
-    from emulator.rtsched import realtime_scheduling
-
-    # The emulated bridge stands in for hardware: it gets the same real-time policy as the rig.
-    with realtime_scheduling():
-        proc, pty = start_bridge_process()
-    try:
-        cfg = default_config().with_overrides(
-            run={"duration": duration_s, "sensor": "touch", "actuator": "dcmotor"},
-            rig={"mode": mode},
-            bus={"url": f"buspirate:{pty}"},
-        )
-        with tempfile.TemporaryDirectory() as tmp:
-            summary = run_rig(cfg, out or Path(tmp), plots=False, realtime=True, progress=False)
-    finally:
-        proc.terminate()
-        proc.wait(timeout=10)
-    return {"realtime": summary["realtime"], "speed": summary["speed"], "mode": mode}
-
-
-def bench_empty_loop(duration_s: float = 60.0) -> dict[str, Any]:
-    """The platform's floor: the same pacer and scheduling around ticks that do no work.
-
-    Misses here are the machine's (a VM's vCPU held off by its host, say), not the rig's: no
-    rig run can do better than this loop on the same machine.
-    """
-    from emulator.rig.runner import _Pacer
-    from emulator.rtsched import one_cpu, realtime_scheduling
-
-    tick_s = 0.01  # the rig's tick (run.tick must be 10 ms)
-    n = round(duration_s / tick_s)
-    pacer = _Pacer(tick_s, True)
-    with realtime_scheduling() as scheduling, one_cpu():  # where the rig's conductor runs
-        pacer.start()
-        for k in range(1, n + 1):
-            pacer.wait(k)
-    out = pacer.summary()
-    if scheduling is not None:
-        out["scheduling"] = scheduling.as_dict()
-    return {"realtime": out, "mode": "empty loop"}
-
-
-if __name__ == "__main__":  # python -m emulator.bridge [SECONDS] [MODE|empty]: realtime benchmark
-    secs = float(sys.argv[1]) if len(sys.argv) > 1 else 60.0
-    bench_mode = sys.argv[2] if len(sys.argv) > 2 else "multiprocess"
-    if bench_mode == "empty":
-        print(json.dumps(bench_empty_loop(secs), indent=2))
-    else:
-        print(json.dumps(bench_realtime(secs, mode=bench_mode), indent=2))

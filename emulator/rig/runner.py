@@ -21,8 +21,7 @@ import math
 import os
 import signal
 import time
-from array import array
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from types import FrameType
@@ -36,6 +35,7 @@ from emulator.progress import ProgressBar
 from emulator.rig import messages as msg
 from emulator.rig.master_node import MASTER_FIELDS
 from emulator.rig.nodes import node_blob
+from emulator.rig.pacer import Pacer
 from emulator.rtsched import no_full_collections, realtime_scheduling
 from emulator.runlog import (
     LOG_COLUMNS,
@@ -117,72 +117,6 @@ def _specs(cfg: RigConfig, out: Path) -> tuple[list[NodeSpec], list[tuple[str, s
     return nodes, peers
 
 
-#: A tick that starts more than this late (wall clock) is a deadline miss (half a tick).
-MISS_LATE_S = 0.005
-#: Sleep until this close to a deadline, then spin: sleep wakes up late by 50-100 us.
-SPIN_S = 0.0005
-
-
-class _Pacer:
-    """``--realtime``: hold each quantum until its wall-clock deadline; measure jitter.
-
-    Deadlines are absolute (``t0 + k * period``), so lateness never accumulates into drift.
-    Jitter is how late tick k starts after its deadline (0 when the emulation is ahead); a tick
-    starting more than :data:`MISS_LATE_S` late is a deadline miss.
-    The only place the wall clock is read: it paces, it never decides anything virtual.
-    """
-
-    def __init__(
-        self,
-        period_s: float,
-        enabled: bool,
-        *,
-        clock: Callable[[], float] = time.perf_counter,
-        sleep: Callable[[float], None] = time.sleep,
-    ) -> None:
-        self.period = period_s
-        self.enabled = enabled
-        self._clock = clock
-        self._sleep = sleep
-        self.t0 = 0.0
-        self.jitter = array("d")  # 8 bytes a tick: an hour against hardware holds 2.9 MB
-        self.misses = 0
-
-    def start(self) -> None:
-        self.t0 = self._clock()
-
-    def wait(self, k: int) -> None:
-        if not self.enabled:
-            return
-        deadline = self.t0 + k * self.period
-        now = self._clock()
-        if deadline - now > SPIN_S:
-            self._sleep(deadline - now - SPIN_S)
-            now = self._clock()
-        while now < deadline:
-            now = self._clock()
-        late = now - deadline
-        if late > MISS_LATE_S:
-            self.misses += 1
-        self.jitter.append(late)
-
-    def summary(self) -> dict[str, Any]:
-        if not self.enabled or not self.jitter:
-            return {"enabled": self.enabled}
-        js = sorted(self.jitter)
-
-        def pct(p: float) -> float:
-            return js[min(len(js) - 1, int(p * len(js)))] * 1e3
-
-        return {
-            "enabled": True,
-            "ticks": len(js),
-            "miss_threshold_ms": MISS_LATE_S * 1e3,
-            "deadline_misses": self.misses,
-            "jitter_ms": {"p50": pct(0.5), "p99": pct(0.99), "max": js[-1] * 1e3},
-        }
-
-
 def run_rig(
     cfg: RigConfig,
     out_dir: Path,
@@ -207,7 +141,7 @@ def run_rig(
     (out / "config.toml").write_text(cfg.to_toml())
     nodes, peers = _specs(cfg, out) if bridged is None else (bridged.nodes, [])
     columns = LOG_COLUMNS + RIG_COLUMNS
-    pacer = _Pacer(cfg.run.tick, realtime)
+    pacer = Pacer(cfg.run.tick, realtime)
     mode: Mode = "inprocess" if cfg.rig.mode == "inprocess" else "multiprocess"
     cpus = None
     own_affinity = None
@@ -396,7 +330,7 @@ def _summary(
     loads: dict[str, _Load],
     bus_util: _Load,
     stats: dict[str, dict[str, int]],
-    pacer: _Pacer,
+    pacer: Pacer,
     wall: float,
     n_ticks: int,
 ) -> dict[str, Any]:

@@ -1,6 +1,6 @@
 """``--realtime``: pacing to the wall clock, the summary's figures, the real-time policy.
 
-Timing targets are benchmarks (``python -m emulator.bridge 60``), not tests: these check that
+Timing targets are benchmarks (``make bench-realtime``), not tests: these check that
 pacing happens, that it changes nothing virtual, and what summary.json reports.
 """
 
@@ -16,7 +16,7 @@ import pytest
 
 from emulator import rtsched
 from emulator.config import default_config
-from emulator.rig import runner
+from emulator.rig.pacer import MISSES_LISTED, Pacer
 from emulator.rig.runner import run_rig
 
 DURATION = 0.3  # s: 30 ticks
@@ -65,11 +65,11 @@ def test_pacer_late_tick_counts_as_miss_and_lateness_does_not_accumulate() -> No
     def sleep(s: float) -> None:
         clock[0] += s
 
-    pacer = runner._Pacer(0.01, enabled=True, clock=now, sleep=sleep)
+    pacer = Pacer(0.01, enabled=True, clock=now, sleep=sleep)
     pacer.start()
-    clock[0] += 0.004  # tick 1's work: early, waits for its deadline
+    clock[0] += 0.004  # tick 0's work: early, tick 1 waits for its deadline
     pacer.wait(1)
-    clock[0] += 0.017  # tick 2's work overran: starts 7 ms late
+    clock[0] += 0.017  # tick 1's work overran: tick 2 starts 7 ms late
     pacer.wait(2)
     clock[0] += 0.001  # tick 3 on time again: the deadline is t0 + 3 T, not "late + T"
     pacer.wait(3)
@@ -77,6 +77,29 @@ def test_pacer_late_tick_counts_as_miss_and_lateness_does_not_accumulate() -> No
     assert s["deadline_misses"] == 1
     assert s["jitter_ms"]["max"] == pytest.approx(7.0, abs=0.01)
     assert clock[0] == pytest.approx(100.03, abs=1e-4)
+    assert s["tick_work_ms"]["max"] == pytest.approx(17.0, abs=0.01)
+    assert s["tick_work_ms"]["p50"] == pytest.approx(4.0, abs=0.01)
+    assert [m["k"] for m in s["missed_ticks"]] == [2]
+    assert s["missed_ticks"][0]["late_ms"] == pytest.approx(7.0, abs=0.01)
+
+
+def test_pacer_many_misses_counted_all_listed_up_to_cap() -> None:
+    clock = [0.0]
+
+    def now() -> float:
+        clock[0] += 1e-6
+        return clock[0]
+
+    pacer = Pacer(0.01, enabled=True, clock=now, sleep=lambda s: None)
+    pacer.start()
+    n = MISSES_LISTED + 20
+    for k in range(1, n + 1):
+        clock[0] += 0.016  # every tick overruns by 6 ms more than the last could absorb
+        pacer.wait(k)
+    s = pacer.summary()
+    assert s["deadline_misses"] == n
+    assert len(s["missed_ticks"]) == MISSES_LISTED
+    assert s["missed_ticks"][0]["k"] == 1
 
 
 def test_realtime_scheduling_not_permitted_falls_back_to_normal_policy(
@@ -148,17 +171,6 @@ def test_run_rig_realtime_collector_thresholds_restored_after_run(tmp_path: Path
     before = gc.get_threshold()
     run_rig(_cfg("inprocess"), tmp_path, plots=False, realtime=True, progress=False)
     assert gc.get_threshold() == before
-
-
-def test_bench_empty_loop_paces_without_work() -> None:
-    from emulator.bridge import bench_empty_loop
-
-    t0 = time.perf_counter()
-    got = bench_empty_loop(0.2)
-    assert time.perf_counter() - t0 >= 0.19
-    assert got["mode"] == "empty loop"
-    assert got["realtime"]["ticks"] == 20
-    assert os.sched_getscheduler(0) == os.SCHED_OTHER
 
 
 def test_realtime_scheduling_env_normal_keeps_policy(monkeypatch: pytest.MonkeyPatch) -> None:
