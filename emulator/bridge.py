@@ -6,7 +6,9 @@ the pty's path (``/dev/pts/N``) on stdout, answers the serial bytes with
 :class:`protocol.buspirate.BusPirateDevice` over :class:`emulator.bridge_ops.SlaveBusOps`, and
 serves its control socket (``emulator/bridge_link.py``) for virtual time and the plant coupling.
 Everything runs in one thread in arrival order; the control requests are request/reply, so a
-transaction's announced start cycle always arrives before its serial bytes.
+transaction's announced start cycle always arrives before its serial bytes. The bridge runs on
+the CPU ``wmr-rig run`` puts the rig on (the lowest allowed, :func:`emulator.rtsched.rig_cpu`):
+a transaction then wakes no other CPU, which in a VM can mean waiting for the host to run it.
 
 Each run resets the slaves with its own configuration (control request ``R``: power-on at cycle
 0), so several runs can use one bridge; ``--config`` sets the slaves until the first run.
@@ -51,7 +53,7 @@ from emulator.lockstep.channel import ChannelClosed, FrameChannel
 from emulator.lockstep.node import one_line
 from emulator.lockstep.wire import ErrorCode, Kind, encode_error, encode_stretch
 from emulator.rig import messages as msg
-from emulator.rtsched import prepare_realtime_child
+from emulator.rtsched import pin_to_rig_cpu, prepare_realtime_child
 from protocol.buspirate import CMD_START, BusPirateDevice, Mode
 
 READ_CHUNK = 4096
@@ -267,6 +269,7 @@ def main_bridge(args: argparse.Namespace) -> int:
     from emulator.config import load_config
 
     cfg = load_config(getattr(args, "config", None))
+    pin_to_rig_cpu()  # beside the rig: a transaction then wakes no other (v)CPU
     bridge = Bridge(cfg, slaves=not getattr(args, "no_slaves", False))
 
     def handler(signum: int, frame: FrameType | None) -> None:

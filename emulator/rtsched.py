@@ -87,13 +87,28 @@ def in_realtime_policy() -> bool:
         return False
 
 
+def rig_cpu(allowed: set[int]) -> int:
+    """The CPU the rig runs on: the lowest one allowed. Why one rule: ``wmr-rig run`` and the
+    emulated bridge, started apart, then meet on the same CPU without being told."""
+    return min(allowed)
+
+
+def pin_to_rig_cpu() -> int | None:
+    """This process on :func:`rig_cpu` (Linux; elsewhere a no-op returning None)."""
+    if not hasattr(os, "sched_setaffinity"):
+        return None
+    cpu = rig_cpu(os.sched_getaffinity(0))
+    os.sched_setaffinity(0, {cpu})
+    return cpu
+
+
 @contextmanager
 def one_cpu() -> Iterator[None]:
-    """This process (and the children it starts meanwhile) on its lowest CPU, where the rig's
-    multiprocess mode runs; the affinity is restored afterwards (Linux; elsewhere a no-op)."""
+    """This process (and the children it starts meanwhile) on :func:`rig_cpu`, where the rig
+    runs; the affinity is restored afterwards (Linux; elsewhere a no-op)."""
     before = os.sched_getaffinity(0) if hasattr(os, "sched_setaffinity") else None
     if before is not None:
-        os.sched_setaffinity(0, {min(before)})
+        os.sched_setaffinity(0, {rig_cpu(before)})
     try:
         yield
     finally:

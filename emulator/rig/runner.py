@@ -36,7 +36,7 @@ from emulator.rig import messages as msg
 from emulator.rig.master_node import MASTER_FIELDS
 from emulator.rig.nodes import node_blob
 from emulator.rig.pacer import Pacer
-from emulator.rtsched import no_full_collections, realtime_scheduling
+from emulator.rtsched import no_full_collections, realtime_scheduling, rig_cpu
 from emulator.runlog import (
     LOG_COLUMNS,
     SUMMARY_COLUMNS,
@@ -145,11 +145,14 @@ def run_rig(
     mode: Mode = "inprocess" if cfg.rig.mode == "inprocess" else "multiprocess"
     cpus = None
     own_affinity = None
-    if mode == "multiprocess" and hasattr(os, "sched_getaffinity"):
+    if hasattr(os, "sched_getaffinity"):
         # One CPU for the conductor and all nodes: lockstep strictly alternates, and a wake-up
-        # on the same core costs ~15 us against ~60 us across cores (docs/performance.md).
+        # on the same core costs ~15 us against ~60 us across cores (docs/performance.md). In
+        # a VM a wake-up across vCPUs may also wait for the host to run the other vCPU: paced
+        # runs missed ticks by 12-52 ms that way (docs/hardware.md). The emulated bridge puts
+        # itself on the same CPU (emulator/bridge.py).
         own_affinity = os.sched_getaffinity(0)
-        cpus = {min(own_affinity)}
+        cpus = {rig_cpu(own_affinity)}
     loads = {name: _Load() for name in ("master", "slave_r", "slave_l")}
     bus_util = _Load()
     wall0 = time.perf_counter()
@@ -158,7 +161,10 @@ def run_rig(
     fault: SlaveFault | None = None
     with _signals_raise() as stop_request, realtime_scheduling(realtime) as scheduling:
         try:
-            conductor = Conductor(nodes, peers, mode=mode, quantum_cycles=q, cpus=cpus)
+            conductor = Conductor(
+                nodes, peers, mode=mode, quantum_cycles=q,
+                cpus=cpus if mode == "multiprocess" else None,
+            )
             if cpus is not None:  # the children are pinned once started (parallel start-up)
                 os.sched_setaffinity(0, cpus)
         except BaseException:

@@ -203,3 +203,36 @@ def test_conductor_children_env_has_single_thread_pools(monkeypatch: pytest.Monk
         with open(f"/proc/{pid}/environ", "rb") as f:
             env = f.read().split(b"\0")
     assert b"OPENBLAS_NUM_THREADS=1" in env and b"OMP_NUM_THREADS=1" in env
+
+
+def test_rig_cpu_is_the_lowest_allowed() -> None:
+    assert rtsched.rig_cpu({3, 1, 2}) == 1
+
+
+def test_run_rig_inprocess_runs_on_rig_cpu_then_restores_affinity(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    before = os.sched_getaffinity(0)
+    calls: list[set[int]] = []
+    real = os.sched_setaffinity
+
+    def record(pid: int, cpus: set[int]) -> None:
+        calls.append(set(cpus))
+        real(pid, cpus)
+
+    monkeypatch.setattr(os, "sched_setaffinity", record)
+    run_rig(_cfg("inprocess"), tmp_path, plots=False, realtime=False, progress=False)
+    assert calls[0] == {min(before)}
+    assert calls[-1] == before
+    assert os.sched_getaffinity(0) == before
+
+
+def test_bridge_emulator_runs_on_the_rig_cpu() -> None:
+    from emulator.bridge import start_bridge_process
+
+    proc, _pty = start_bridge_process()
+    try:
+        assert os.sched_getaffinity(proc.pid) == {rtsched.rig_cpu(os.sched_getaffinity(0))}
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
