@@ -228,13 +228,21 @@ def work_floor(ticks: float) -> dict[str, float]:
 WORKERS = {"float": work_float, "rig": work_rig, "profile": work_profile, "floor": work_floor}
 
 
-def _run_worker(kind: str, *args: str) -> dict[str, Any]:
-    """Run one measurement in a fresh interpreter; its last stdout line is JSON."""
+def run_worker(module: str, kind: str, *args: str) -> dict[str, Any]:
+    """Run one measurement as ``python -m MODULE --worker KIND ARGS...`` in a fresh interpreter;
+    its last stdout line is JSON. A failed worker raises RuntimeError with its last stderr line."""
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join(p for p in (_PROJECT_ROOT, env.get("PYTHONPATH", "")) if p)
-    cmd = [sys.executable, "-m", "emulator.bench", "--worker", kind, *args]
-    done = subprocess.run(cmd, env=env, stdout=subprocess.PIPE, check=True, text=True)
+    cmd = [sys.executable, "-m", module, "--worker", kind, *args]
+    done = subprocess.run(cmd, env=env, capture_output=True, text=True, check=False)
+    if done.returncode != 0:
+        last = (done.stderr.strip().splitlines() or ["no output"])[-1]
+        raise RuntimeError(f"{kind} run failed (exit {done.returncode}): {last}")
     return dict(json.loads(done.stdout.strip().splitlines()[-1]))
+
+
+def _run_worker(kind: str, *args: str) -> dict[str, Any]:
+    return run_worker("emulator.bench", kind, *args)
 
 
 # -- the report --------------------------------------------------------------------------------
@@ -321,7 +329,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     if args.repeat is not None and args.repeat < 1:
         parser.error("--repeat must be >= 1")
-    bench(quick=args.quick, skip_600=args.skip_600, repeat=args.repeat)
+    try:
+        bench(quick=args.quick, skip_600=args.skip_600, repeat=args.repeat)
+    except RuntimeError as exc:  # a worker failed: its last stderr line, not a traceback
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
     return 0
 
 

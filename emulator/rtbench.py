@@ -23,7 +23,6 @@ import argparse
 import json
 import os
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
@@ -39,7 +38,6 @@ DEFAULT_MODES = ("multiprocess", "inprocess", "busy")
 DEFAULT_BUSY_MS = 4.0
 TICK_S = 0.01  # the rig's tick (run.tick must be 10 ms)
 TARGET_P99_MS = 1.0
-_PROJECT_ROOT = str(Path(__file__).resolve().parents[1])
 
 
 def paced_rig(seconds: float, mode: str) -> dict[str, Any]:
@@ -98,15 +96,9 @@ def _worker(mode: str, seconds: float, work_ms: float) -> dict[str, Any]:
 
 def _spawn(mode: str, seconds: float, work_ms: float) -> dict[str, Any]:
     """One measurement in a fresh process: no run's heap or caches colour the next one."""
-    env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join(filter(None, [_PROJECT_ROOT, env.get("PYTHONPATH")]))
-    cmd = [sys.executable, "-m", "emulator.rtbench", "--worker", mode, str(seconds), str(work_ms)]
-    done = subprocess.run(cmd, env=env, capture_output=True, text=True, check=False)
-    if done.returncode != 0:
-        last = (done.stderr.strip().splitlines() or ["no output"])[-1]
-        raise RuntimeError(f"{mode} run failed (exit {done.returncode}): {last}")
-    result: dict[str, Any] = json.loads(done.stdout.strip().splitlines()[-1])
-    return result
+    from emulator.bench import run_worker
+
+    return run_worker("emulator.rtbench", mode, str(seconds), str(work_ms))
 
 
 def run_rounds(

@@ -161,10 +161,7 @@ def run_rig(
     fault: SlaveFault | None = None
     with _signals_raise() as stop_request, realtime_scheduling(realtime) as scheduling:
         try:
-            conductor = Conductor(
-                nodes, peers, mode=mode, quantum_cycles=q,
-                cpus=cpus if mode == "multiprocess" else None,
-            )
+            conductor = Conductor(nodes, peers, mode=mode, quantum_cycles=q, cpus=cpus)
             if cpus is not None:  # the children are pinned once started (parallel start-up)
                 os.sched_setaffinity(0, cpus)
         except BaseException:
